@@ -1,0 +1,45 @@
+# lowg rover: `make evolve` (the main job) and `make test` (the whole suite).
+# Both create .venv from nothing on first use.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export MUJOCO_GL ?= egl
+export PYOPENGL_PLATFORM ?= egl
+
+.PHONY: venv test lint evolve bench clean render-deps
+
+venv: $(STAMP)
+
+$(STAMP): setup.py setup.cfg
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[ros,test]'
+	touch $(STAMP)
+
+# Offscreen rendering (lowg-render) needs an EGL or OSMesa driver from the system.
+render-deps:
+	@$(BIN)/python -c 'import mujoco; mujoco.GLContext(64, 64)' 2>/dev/null || \
+	  (command -v apt-get >/dev/null && (apt-get update -qq && \
+	   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libgl1-mesa-dri libosmesa6 >/dev/null) \
+	   || echo 'render-deps: could not install EGL/OSMesa; lowg-render will not work')
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+test: $(STAMP) render-deps lint
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-42} $(BIN)/python -m pytest -q
+
+evolve: $(STAMP) render-deps
+	$(BIN)/lowg-evolve --config config/evolve_quick.yaml --out runs/moon_snn_de --force
+	$(BIN)/lowg-record --genome runs/moon_snn_de/best.npz --task moon --steps 1000 --seed 0 \
+	  --out runs/moon_snn_de/gait_bag --force
+	$(BIN)/lowg-render --bag runs/moon_snn_de/gait_bag --task moon --out runs/moon_snn_de/gait.mp4
+
+bench: $(STAMP)
+	$(BIN)/lowg-bench --task moon --json
+	$(BIN)/lowg-bench --task ant --json
+
+clean:
+	rm -rf $(VENV) build install log *.egg-info

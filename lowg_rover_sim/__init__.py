@@ -1,0 +1,1 @@
+"""lowg_rover_sim."""

@@ -1,0 +1,1 @@
+"""lowg_snn_controller."""

@@ -1,0 +1,67 @@
+"""One ament_python distribution providing the ROS packages of lowg rover.
+
+``colcon build`` registers lowg_rover_sim, lowg_snn_controller and lowg_evolution in the
+ament index and installs their executables under ``lib/<package>/``; ``pip install .``
+gives the same code with ``lowg-*`` console scripts.
+"""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+ROS_PACKAGES = ('lowg_rover_sim', 'lowg_snn_controller', 'lowg_evolution')
+EXECUTABLES = {
+    'lowg_evolution': ('evolve', 'evaluate'),
+    'lowg_snn_controller': ('controller',),
+    'lowg_rover_sim': ('sim', 'bench', 'record', 'render'),
+}
+
+data_files = [
+    ('share/ament_index/resource_index/packages', [f'resource/{p}' for p in ROS_PACKAGES]),
+]
+for package in ROS_PACKAGES:
+    data_files.append((f'share/{package}', ['package.xml']))
+    data_files.append((f'lib/{package}', [f'scripts/{package}/{e}' for e in EXECUTABLES[package]]))
+data_files += [
+    ('share/lowg_rover_sim/config', sorted(glob('config/*.yaml'))),
+    ('share/lowg_rover_sim/urdf', sorted(glob('urdf/*'))),
+    ('share/lowg_rover_sim/launch', sorted(glob('launch/*.py'))),
+]
+
+setup(
+    name='lowg_rover_sim',
+    version='0.1.0',
+    description='Evolving spiking controllers for a low-gravity legged rover (ROS 2, MuJoCo)',
+    license='Apache-2.0',
+    python_requires='>=3.10',
+    packages=find_packages(include=[f'{p}*' for p in ROS_PACKAGES]),
+    data_files=data_files,
+    zip_safe=False,
+    install_requires=[
+        'numpy>=1.26,<3',
+        'scipy>=1.11,<2',
+        'mujoco>=3.3,<5',
+        'gymnasium[mujoco]>=1.1,<2',
+        'pyyaml>=6,<7',
+        'rosbags>=0.10,<0.12',
+        'cma>=4,<5',
+        'matplotlib>=3.8,<4',
+        'tqdm>=4.66,<5',
+        'imageio>=2.34,<3',
+        'imageio-ffmpeg>=0.5,<0.9',
+    ],
+    extras_require={
+        'ros': ['ros-jazzy-rclpy[fastrtps]==7.1.6', 'ros-jazzy-common-interfaces>=5.3,<6'],
+        'test': ['pytest>=8,<10', 'pytest-timeout>=2.3,<3', 'ruff>=0.6,<1', 'colcon-common-extensions>=0.3,<0.4'],
+    },
+    entry_points={
+        'console_scripts': [
+            'lowg-evolve = lowg_evolution.evolve_cli:main',
+            'lowg-evaluate = lowg_evolution.evaluate_cli:main',
+            'lowg-controller = lowg_snn_controller.controller_node:main',
+            'lowg-sim = lowg_rover_sim.sim_node:main',
+            'lowg-bench = lowg_rover_sim.bench:main',
+            'lowg-record = lowg_rover_sim.record:main',
+            'lowg-render = lowg_rover_sim.render:main',
+        ],
+    },
+)
