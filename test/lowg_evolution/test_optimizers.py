@@ -11,7 +11,7 @@ from lowg_evolution.optimizers import (
     OPTIMIZERS,
 )
 from lowg_evolution.optimizers.ga import rank_weights
-from lowg_evolution.optimizers.nes import centered_ranks
+from lowg_evolution.optimizers.nes import centered_ranks, raw_fitness
 
 DIM = 10
 NAMES = ('ga', 'nes', 'de', 'cmaes')
@@ -335,6 +335,12 @@ def test_nes_antithetic_pairs_and_update():
     assert np.array_equal(opt.best[0], new_centre[0])
 
 
+def test_nes_raw_fitness_replaces_nan_by_worst_finite():
+    assert np.array_equal(raw_fitness(np.array([1.0, np.nan, -2.0, -np.inf])),
+                          [1.0, -2.0, -2.0, -2.0])
+    assert np.array_equal(raw_fitness(np.array([np.nan, np.nan])), [0.0, 0.0])
+
+
 def test_nes_population_must_be_even():
     with pytest.raises(OptimizerConfigError, match='even'):
         make('nes', DIM, 11, seed=0)
@@ -353,7 +359,7 @@ def test_nes_centered_ranks():
 
 # ---- CMA-ES ------------------------------------------------------------------------------------
 
-def test_cmaes_leaves_global_numpy_random_alone(tmp_path, monkeypatch):
+def test_cmaes_leaves_global_numpy_random_alone(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     np.random.seed(123)
     before = np.random.get_state()[1].copy()
@@ -362,6 +368,7 @@ def test_cmaes_leaves_global_numpy_random_alone(tmp_path, monkeypatch):
         step(opt)
     assert np.array_equal(np.random.get_state()[1], before)
     assert list(tmp_path.iterdir()) == []  # no outcmaes files
+    assert capsys.readouterr() == ('', '')  # quiet
 
 
 def test_cmaes_replay_mismatch_detected():
