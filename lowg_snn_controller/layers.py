@@ -1,0 +1,71 @@
+'''Batched dense layers with batch-invariant rounding.
+
+All architectures push their rows through :func:`linear`: ``x (P, E, K) @ W (P, K, N)``,
+one weight matrix per individual ``p`` shared by its ``E`` episodes.
+
+Batch invariance. NumPy hands every ``(E, K) @ (K, N)`` product to BLAS, and OpenBLAS
+rounds a row differently depending on the number of rows ``M`` of the call: ``M == 1``
+goes through gemv, and gemm picks different micro-kernels (with different summation
+orders) for different ``M`` and edge tiles; measured on this machine, rows of
+``(M, 70) @ (70, 35)`` change in the last bit for M = 1, 2, 3, 6, 7, ... versus M = 16.
+For one fixed call shape, however, the result of a row does not depend on its position in
+the block nor on the other rows (verified for every position of blocks of 2..32 rows, and
+in the tests). So :func:`linear` only ever issues gemm calls of exactly
+``GEMM_BLOCK_ROWS`` rows: the caller pads the episode axis to a multiple of the block
+(:func:`padded_rows`) and ``x`` is viewed as ``(P, E / B, B, K)``. Row ``(p, e)`` therefore
+gets the same bits whether it is computed alone (``P = E = 1``, padded to one block) or
+inside ``P = 100, E = 15``. The guarantee holds within one process configuration (same
+BLAS library, CPU kernel and thread count); it is not a cross-machine promise.
+'''
+from __future__ import annotations
+
+import numpy as np
+
+#: rows of every BLAS gemm call; 8 costs at most 7 padding rows (E = 15 -> 16, E = 1 -> 8)
+GEMM_BLOCK_ROWS = 8
+
+
+def padded_rows(episodes: int) -> int:
+    '''Smallest multiple of :data:`GEMM_BLOCK_ROWS` that holds ``episodes`` rows.'''
+    return -(-episodes // GEMM_BLOCK_ROWS) * GEMM_BLOCK_ROWS
+
+
+def linear(x: np.ndarray, weight: np.ndarray, bias: np.ndarray | None = None) -> np.ndarray:
+    '''Per-individual affine map, batch invariant.
+
+    Args:
+        x: ``(P, E, K)`` float64, ``E`` a multiple of :data:`GEMM_BLOCK_ROWS`.
+        weight: ``(P, K, N)`` float64, C-contiguous.
+        bias: ``(P, N)`` or None.
+
+    Returns:
+        New ``(P, E, N)`` array ``x @ weight + bias``.
+
+    '''
+    population, episodes, fan_in = x.shape
+    if episodes % GEMM_BLOCK_ROWS:
+        raise ValueError(
+            f'linear: episode axis {episodes} is not a multiple of {GEMM_BLOCK_ROWS} '
+            '(pad it with padded_rows)')
+    blocks = np.ascontiguousarray(x).reshape(
+        population, episodes // GEMM_BLOCK_ROWS, GEMM_BLOCK_ROWS, fan_in)
+    out = np.matmul(blocks, weight[:, None, :, :]).reshape(population, episodes, -1)
+    if bias is not None:
+        out += bias[:, None, :]
+    return out
+
+
+def relu(x: np.ndarray) -> np.ndarray:
+    '''Rectified linear unit (new array).'''
+    return np.maximum(x, 0.0)
+
+
+def preprocessor(x: np.ndarray, params: dict, prefix: str = 'pre') -> np.ndarray:
+    '''MLP input preprocessor of the stratified networks (thesis 4.1, RNN and SNN).
+
+    ``in -> 2 in (ReLU) -> in (tanh)`` with genome blocks ``<prefix>.hidden.weight``
+    ``(in, 2 in)``, ``<prefix>.hidden.bias``, ``<prefix>.out.weight`` ``(2 in, in)``,
+    ``<prefix>.out.bias``. ``x``: ``(P, E, in)``; returns ``(P, E, in)`` in ``[-1, 1]``.
+    '''
+    hidden = relu(linear(x, params[f'{prefix}.hidden.weight'], params[f'{prefix}.hidden.bias']))
+    return np.tanh(linear(hidden, params[f'{prefix}.out.weight'], params[f'{prefix}.out.bias']))

@@ -1,0 +1,207 @@
+"""Spiking neuron models (thesis section 2.3).
+
+Three models share one interface, :class:`NeuronModel`, selected by name with
+:func:`make_neuron_model` (``snn.neuron_model`` in ``config/controllers.yaml``):
+
+* ``berland``    -- the Controller Model of Berland [2], the thesis default (2.3):
+  memory ``m`` and adaptive threshold ``t``, only linear operations and a branch.
+  The update itself is :func:`berland_step`.
+* ``izhikevich`` -- Izhikevich's Simple Model [17] (2.3), explicit Euler integration.
+* ``lif``        -- a discrete leaky integrate-and-fire neuron (the "integrate and fire"
+  behaviour of 2.3 without the adaptive threshold).
+
+Every model evolves its parameters per neuron. A parameter gene is used as is inside the
+model's documented bounds and clipped to them when a genome is unpacked
+(:meth:`NeuronModel.clip_params`); new genomes draw it uniformly from the narrower
+initialisation range. Spikes are punctual and binary (thesis 2.3.1, "Spike shape").
+"""
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+
+State = dict[str, np.ndarray]
+Params = Mapping[str, np.ndarray]
+
+
+def berland_step(m, t, current, a, b, c):
+    """One step of Berland's Controller Model (thesis 2.3), elementwise.
+
+    All arguments broadcast against each other (any shapes numpy can broadcast); the
+    result has the broadcast shape, float64. Exactly::
+
+        m = m + current
+        where m >= t (spike):  t = t + b * m;  m = 0
+        elsewhere:             m = a * m;      t = t + b * m
+        everywhere:            t = t + (c - t) * b / 2
+
+    ``a`` is the memory decay, ``b`` the threshold adaptation rate, ``c`` the resting
+    threshold. The inputs are not modified.
+
+    Returns:
+        ``(m, t, spikes)`` -- new memory, new threshold and the bool spike mask (the
+        first branch).
+
+    """
+    m = np.asarray(m, dtype=np.float64) + current
+    t = np.asarray(t, dtype=np.float64)
+    spikes = m >= t
+    quiet_m = a * m
+    if np.isfinite(m).all() and np.isfinite(quiet_m).all():
+        # Branch selection by multiplying with the 0/1 mask: x * 1 + y * 0 == x exactly
+        # for finite x, y, and it is several times faster than np.where on bool masks.
+        fired = spikes.astype(np.float64)
+        resting = 1.0 - fired
+        t = t + b * (m * fired + quiet_m * resting)
+        m = quiet_m * resting
+    else:  # inf * 0 would give NaN: take the literal (slower) path
+        t = np.where(spikes, t + b * m, t + b * quiet_m)
+        m = np.where(spikes, 0.0, quiet_m)
+    t = t + (c - t) * b / 2
+    return m, t, spikes
+
+
+class NeuronModel:
+    '''Common interface of the spiking neuron models.
+
+    Attributes:
+        name: registry name (``snn.neuron_model``).
+        param_names: evolved per-neuron parameters, in genome order.
+        state_names: per-neuron state variables.
+        param_bounds: name -> (low, high); genes are clipped to it on unpack.
+        param_init_ranges: name -> (low, high); uniform initialisation range.
+
+    ``settings`` is the validated ``neurons.<name>`` section of controllers.yaml.
+
+    '''
+
+    name = ''
+    param_names: tuple[str, ...] = ()
+    state_names: tuple[str, ...] = ()
+
+    def __init__(self, settings: Mapping):
+        self.settings = dict(settings)
+        self.param_bounds = {p: tuple(settings['bounds'][p]) for p in self.param_names}
+        self.param_init_ranges = {p: tuple(settings['init'][p]) for p in self.param_names}
+
+    def initial_state(self, shape) -> State:
+        '''Resting state, one float64 array of ``shape`` per state variable.'''
+        raise NotImplementedError
+
+    def step(self, state: State, current: np.ndarray, params: Params):
+        '''Advance one control step.
+
+        Args:
+            state: arrays of the shape of ``current`` (not modified).
+            current: input current, any shape (e.g. ``(P, E, n)``).
+            params: name -> array broadcastable to ``current`` (e.g. ``(P, 1, n)``).
+
+        Returns:
+            ``(new_state, spikes)``, ``spikes`` a bool array shaped like ``current``.
+
+        '''
+        raise NotImplementedError
+
+    def clip_params(self, name: str, values: np.ndarray) -> np.ndarray:
+        '''Map raw genes of parameter ``name`` into its bounds (clip).'''
+        low, high = self.param_bounds[name]
+        return np.clip(values, low, high)
+
+
+class BerlandNeuron(NeuronModel):
+    """Berland's Controller Model (thesis 2.3), the default; update = :func:`berland_step`.
+
+    State: memory ``m`` (starts at 0) and threshold ``t`` (starts at
+    ``initial_threshold``, then relaxes towards the evolved resting value ``c``). With
+    ``t > 0`` and no input the neuron never spikes.
+    """
+
+    name = 'berland'
+    param_names = ('a', 'b', 'c')
+    state_names = ('m', 't')
+
+    def initial_state(self, shape) -> State:
+        return {
+            'm': np.zeros(shape),
+            't': np.full(shape, float(self.settings['initial_threshold'])),
+        }
+
+    def step(self, state, current, params):
+        m, t, spikes = berland_step(
+            state['m'], state['t'], current, params['a'], params['b'], params['c'])
+        return {'m': m, 't': t}, spikes
+
+
+class IzhikevichNeuron(NeuronModel):
+    """Izhikevich's Simple Model (thesis 2.3), integrated with explicit Euler.
+
+    ``v' = k1 v^2 + k2 v + k3 - u + I``, ``u' = a (b v - u)``; if ``v > threshold``:
+    ``v = c``, ``u = u + d`` (a spike). One control step is ``substeps`` Euler steps of
+    ``dt / substeps`` (settings); a spike in any substep counts as the step's spike. ``v``
+    is clipped to ``[-v_limit, v_limit]`` after each substep so that evolved parameters
+    cannot make it overflow. State starts at ``v_init``, ``u_init``.
+    """
+
+    name = 'izhikevich'
+    param_names = ('k1', 'k2', 'k3', 'a', 'b', 'c', 'd', 'threshold')
+    state_names = ('v', 'u')
+
+    def initial_state(self, shape) -> State:
+        return {
+            'v': np.full(shape, float(self.settings['v_init'])),
+            'u': np.full(shape, float(self.settings['u_init'])),
+        }
+
+    def step(self, state, current, params):
+        substeps = int(self.settings['substeps'])
+        h = float(self.settings['dt']) / substeps
+        limit = float(self.settings['v_limit'])
+        v, u = state['v'], state['u']
+        spikes = np.zeros(np.broadcast_shapes(np.shape(v), np.shape(current)), dtype=bool)
+        for _ in range(substeps):
+            dv = (params['k1'] * v + params['k2']) * v + params['k3'] - u + current
+            du = params['a'] * (params['b'] * v - u)
+            v = np.clip(v + h * dv, -limit, limit)
+            u = u + h * du
+            fired = v > params['threshold']
+            v = np.where(fired, params['c'], v)
+            u = np.where(fired, u + params['d'], u)
+            spikes |= fired
+        return {'v': v, 'u': u}, spikes
+
+
+class LeakyIntegrateFireNeuron(NeuronModel):
+    '''Discrete leaky integrate-and-fire neuron (thesis 2.3, "integrate and fire").
+
+    ``v = leak * v + I``; if ``v >= threshold``: spike and ``v = 0``. State ``v`` starts
+    at 0, so with no input it never spikes (``threshold > 0``).
+    '''
+
+    name = 'lif'
+    param_names = ('leak', 'threshold')
+    state_names = ('v',)
+
+    def initial_state(self, shape) -> State:
+        return {'v': np.zeros(shape)}
+
+    def step(self, state, current, params):
+        v = params['leak'] * state['v'] + current
+        spikes = v >= params['threshold']
+        return {'v': np.where(spikes, 0.0, v)}, spikes
+
+
+NEURON_MODELS: dict[str, type[NeuronModel]] = {
+    cls.name: cls for cls in (BerlandNeuron, IzhikevichNeuron, LeakyIntegrateFireNeuron)
+}
+
+
+def make_neuron_model(name: str, settings: Mapping) -> NeuronModel:
+    '''Build the neuron model registered as ``name`` with its ``neurons.<name>`` settings.'''
+    try:
+        cls = NEURON_MODELS[name]
+    except KeyError:
+        raise ValueError(
+            f'unknown neuron model {name!r} (expected one of {sorted(NEURON_MODELS)})'
+        ) from None
+    return cls(settings)

@@ -1,0 +1,184 @@
+"""Public policy API: :func:`make_policy` and :func:`policy_from_description`.
+
+``P`` = individuals (each its own genome), ``E`` = episodes sharing that genome::
+
+    policy = make_policy('snn', obs_dim, act_dim)        # or 'rnn', 'mlp' (thesis 4.1)
+    genomes = policy.init_genomes(np.random.default_rng(0), P)   # (P, G) float64
+    params = policy.unpack(genomes)                      # once per episode batch
+    state = policy.initial_state(P, E)                   # dict of (P, E, ...) arrays
+    action, state = policy.step(params, state, obs)      # (P, E, obs_dim) -> (P, E, act_dim)
+    state = policy.reset_state(state, done)              # done (P, E) bool rows -> initial
+
+Nothing is modified in place: ``step`` and ``reset_state`` return new arrays. Observations
+are sanitised before use: NaN -> 0, then clipped to ``[-obs_clip, obs_clip]`` (+-inf becomes
++-obs_clip); actions are finite and in ``[-1, 1]`` (a NaN that an absurd genome might still
+produce is replaced by 0). Row ``(p, e)`` of the result depends only on genome ``p``, its
+own state row and observation row, bit for bit, whatever ``P`` and ``E`` (see layers.py).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from .config import DEFAULTS, effective_config, to_jsonable, validate
+from .layers import padded_rows
+from .mlp import MLPNetwork
+from .network import Network
+from .rnn import RNNNetwork
+from .snn import SNNNetwork
+
+ARCHITECTURES: dict[str, type[Network]] = {
+    'snn': SNNNetwork,
+    'rnn': RNNNetwork,
+    'mlp': MLPNetwork,
+}
+DESCRIPTION_FORMAT = 'lowg_snn_controller.policy'
+DESCRIPTION_VERSION = 1
+
+
+@dataclass(frozen=True)
+class PolicyParams:
+    '''Decoded genomes of ``population`` individuals (opaque to callers).'''
+
+    arch: str
+    genome_size: int
+    population: int
+    arrays: dict
+
+
+class Policy:
+    '''A controller architecture bound to observation/action sizes and settings.'''
+
+    def __init__(self, arch: str, obs_dim: int, act_dim: int, config: dict):
+        if arch not in ARCHITECTURES:
+            raise ValueError(f'unknown arch {arch!r} (expected one of: snn, rnn, mlp)')
+        for name, value in (('obs_dim', obs_dim), ('act_dim', act_dim)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValueError(f'{name}: expected a positive int, got {value!r}')
+        self.arch = arch
+        self.obs_dim = int(obs_dim)
+        self.act_dim = int(act_dim)
+        self.config = config
+        self.network = ARCHITECTURES[arch](self.obs_dim, self.act_dim, config)
+        self.genome_size = self.network.layout.size
+        self.layout: dict[str, slice] = dict(self.network.layout.slices)
+
+    def __repr__(self):
+        return (f'Policy(arch={self.arch!r}, obs_dim={self.obs_dim}, act_dim={self.act_dim}, '
+                f'genome_size={self.genome_size})')
+
+    def description(self) -> dict:
+        '''JSON-serialisable dict that rebuilds this policy (:func:`policy_from_description`).'''
+        sections = {'common': self.config['common'], self.arch: self.config[self.arch]}
+        if self.arch == 'snn':
+            model = self.config['snn']['neuron_model']
+            sections['neurons'] = {model: self.config['neurons'][model]}
+        return {
+            'format': DESCRIPTION_FORMAT,
+            'version': DESCRIPTION_VERSION,
+            'arch': self.arch,
+            'obs_dim': self.obs_dim,
+            'act_dim': self.act_dim,
+            'genome_size': self.genome_size,
+            'config': to_jsonable(sections),
+        }
+
+    def init_genomes(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        '''``(n, genome_size)`` float64 initial genomes (ranges: genome.py, controllers.yaml).'''
+        return self.network.layout.init_genomes(rng, n)
+
+    def unpack(self, genomes: np.ndarray) -> PolicyParams:
+        '''Decode ``(P, genome_size)`` genomes (a single ``(genome_size,)`` one gives P = 1).'''
+        genomes = np.asarray(genomes, dtype=np.float64)
+        if genomes.ndim == 1:
+            genomes = genomes[None, :]
+        arrays = self.network.prepare(self.network.layout.unpack(genomes))
+        return PolicyParams(self.arch, self.genome_size, genomes.shape[0], arrays)
+
+    def initial_state(self, population: int, episodes: int) -> dict[str, np.ndarray]:
+        '''Episode-start state: dict of arrays with leading axes ``(P, E)``.'''
+        return self.network.initial_state(int(population), int(episodes))
+
+    def _check_state(self, state: Mapping, population: int, episodes: int):
+        expected = self.network.state_shapes()
+        if set(state) != set(expected):
+            raise ValueError(
+                f'state: expected keys {sorted(expected)}, got {sorted(state)}')
+        for name, shape in expected.items():
+            if np.shape(state[name]) != (population, episodes) + shape:
+                raise ValueError(
+                    f'state[{name!r}]: expected shape {(population, episodes) + shape}, '
+                    f'got {np.shape(state[name])}')
+
+    def step(self, params: PolicyParams, state: Mapping, obs: np.ndarray):
+        '''One control step: ``obs (P, E, obs_dim)`` -> ``(action (P, E, act_dim), state)``.'''
+        if not isinstance(params, PolicyParams) or params.arch != self.arch \
+                or params.genome_size != self.genome_size:
+            raise ValueError("params: expected the result of this policy's unpack()")
+        obs = np.asarray(obs, dtype=np.float64)
+        if obs.ndim != 3 or obs.shape[0] != params.population or obs.shape[2] != self.obs_dim:
+            raise ValueError(
+                f'obs: expected shape ({params.population}, E, {self.obs_dim}), '
+                f'got {obs.shape}')
+        population, episodes = obs.shape[:2]
+        self._check_state(state, population, episodes)
+        clip = self.config['common']['obs_clip']
+        obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=clip, neginf=-clip), -clip, clip)
+        rows = padded_rows(episodes)
+        if rows != episodes:  # fixed gemm block size, see layers.py
+            filler = self.network.initial_state(population, rows - episodes)
+            state = {k: np.concatenate([v, filler[k]], axis=1) for k, v in state.items()}
+            obs = np.concatenate(
+                [obs, np.zeros((population, rows - episodes, self.obs_dim))], axis=1)
+        action, new_state = self.network.step(params.arrays, state, obs)
+        action = np.clip(np.nan_to_num(action[:, :episodes], nan=0.0), -1.0, 1.0)
+        if rows != episodes:
+            new_state = {k: v[:, :episodes] for k, v in new_state.items()}
+        return action, new_state
+
+    def reset_state(self, state: Mapping, mask: np.ndarray) -> dict[str, np.ndarray]:
+        '''New state with the rows where ``mask (P, E)`` is True back at the initial state.'''
+        mask = np.asarray(mask, dtype=bool)
+        if mask.ndim != 2:
+            raise ValueError(f'mask: expected shape (P, E), got {mask.shape}')
+        population, episodes = mask.shape
+        self._check_state(state, population, episodes)
+        initial = self.network.initial_state(population, episodes)
+        reset = {}
+        for name, value in state.items():
+            row_mask = mask.reshape(mask.shape + (1,) * (np.ndim(value) - 2))
+            reset[name] = np.where(row_mask, initial[name], value)
+        return reset
+
+
+def make_policy(arch: str, obs_dim: int, act_dim: int, config: Mapping | None = None) -> Policy:
+    '''Build a policy; ``config`` overrides controllers.yaml (same nested layout as the file).
+
+    Raises ValueError for an unknown arch, bad sizes or an invalid config (one line).
+    '''
+    return Policy(arch, obs_dim, act_dim, effective_config(config))
+
+
+def policy_from_description(description: Mapping) -> Policy:
+    '''Rebuild the policy a :meth:`Policy.description` came from (ValueError if invalid).'''
+    if not isinstance(description, Mapping):
+        raise ValueError(f'description: expected a mapping, got {type(description).__name__}')
+    if description.get('format') != DESCRIPTION_FORMAT:
+        raise ValueError(f'description: format is not {DESCRIPTION_FORMAT!r}')
+    if description.get('version') != DESCRIPTION_VERSION:
+        raise ValueError(
+            f'description: unknown version {description.get("version")!r} '
+            f'(expected {DESCRIPTION_VERSION})')
+    missing = [k for k in ('arch', 'obs_dim', 'act_dim', 'genome_size', 'config')
+               if k not in description]
+    if missing:
+        raise ValueError(f'description: missing keys {missing}')
+    policy = Policy(description['arch'], description['obs_dim'], description['act_dim'],
+                    validate(description['config'], base=DEFAULTS))
+    if policy.genome_size != description['genome_size']:
+        raise ValueError(
+            f'description: genome_size {description["genome_size"]!r} does not match the '
+            f'architecture ({policy.genome_size})')
+    return policy

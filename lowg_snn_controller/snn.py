@@ -1,0 +1,139 @@
+"""Stratified Spiking Neural Network (thesis 2.3.1 "Stratified Networks", 4.1).
+
+Same preprocessor as the RNN (``in -> 2 in (ReLU) -> in (tanh)``), then three layers of
+spiking neurons (model from ``snn.neuron_model``, default Berland's Controller Model, 2.3):
+
+* L1, input stratum, ``in`` neurons, fed by the preprocessor;
+* L2, context stratum, ``context_factor * in`` (2 in) neurons, fed by L1's spikes of this
+  step, by its own previous spikes and by L3's previous spikes;
+* L3, output stratum, ``act_dim`` neurons, fed by L2's spikes of this step and by its own
+  previous spikes.
+
+Layers are updated one after the other within a step (thesis 2.3.1 "Information Transfer
+Time": each layer sees the summed currents of the layers before it). Spikes are punctual
+and binary ("Spike shape"); the spiking layers have no bias: their evolved neuron
+parameters set the excitability, and no spikes in means no current. Neuron parameters are
+evolved per neuron and clipped to the model's bounds (neurons.py).
+
+Output decoding ("Function of the output spikes"): L3 spikes of the last
+``spike_train_length`` steps (N) are kept in the state; ``frequency = count / N`` in
+``[0, 1]`` and ``action = sin(gain * frequency)`` with an evolved per-output ``gain``
+(clipped to ``gain_bounds``). No spikes -> frequency 0 -> action exactly 0.
+
+State (leading axes ``(P, E)``): ``l{k}.<neuron state>`` (e.g. ``l1.m``, ``l1.t``),
+``l2.spikes``, ``l3.spikes`` (bool, previous step), ``l3.train (P, E, N, act_dim)`` bool,
+oldest first. All start at rest (no spikes).
+
+Genome blocks, in order: the 4 ``pre.*`` blocks; ``l1.weight (in, in)``;
+``l1.<param> (in,)`` for each neuron parameter; ``l2.weight (in + c + a, c)`` (rows: from L1 |
+from L2 | from L3); ``l2.<param> (c,)``; ``l3.weight (c + a, a)`` (rows: from L2 | from L3);
+``l3.<param> (a,)``; ``out.gain (a,)``. With ``k`` neuron parameters the size is
+``4 in^2 + 3 in + in^2 + (in + c + a) c + (c + a) a + k (in + c + a) + a``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .genome import GeneBlock, weight_block
+from .layers import linear, preprocessor
+from .network import Network
+from .neurons import make_neuron_model
+from .rnn import preprocessor_blocks
+
+
+class SNNNetwork(Network):
+    arch = 'snn'
+
+    def __init__(self, obs_dim: int, act_dim: int, config: dict):
+        model_name = config['snn']['neuron_model']
+        self.neuron = make_neuron_model(model_name, config['neurons'][model_name])
+        super().__init__(obs_dim, act_dim, config)
+
+    @property
+    def context_size(self) -> int:
+        return self.config['snn']['context_factor'] * self.obs_dim
+
+    @property
+    def layer_sizes(self) -> dict[str, int]:
+        return {'l1': self.obs_dim, 'l2': self.context_size, 'l3': self.act_dim}
+
+    def _neuron_blocks(self, layer: str, size: int):
+        return [
+            GeneBlock(f'{layer}.{name}', (size,),
+                      ('uniform',) + self.neuron.param_init_ranges[name],
+                      self.neuron.param_bounds[name])
+            for name in self.neuron.param_names
+        ]
+
+    def gene_blocks(self):
+        scale = self.config['common']['weight_init_scale']
+        n, c, a = self.obs_dim, self.context_size, self.act_dim
+        snn = self.config['snn']
+        return (
+            preprocessor_blocks(n, self.config)
+            + [weight_block('l1.weight', n, n, scale)] + self._neuron_blocks('l1', n)
+            + [weight_block('l2.weight', n + c + a, c, scale)] + self._neuron_blocks('l2', c)
+            + [weight_block('l3.weight', c + a, a, scale)] + self._neuron_blocks('l3', a)
+            + [GeneBlock('out.gain', (a,), ('uniform',) + tuple(snn['gain_init']),
+                         tuple(snn['gain_bounds']))]
+        )
+
+    def state_shapes(self):
+        shapes = {}
+        for layer, size in self.layer_sizes.items():
+            for name in self.neuron.state_names:
+                shapes[f'{layer}.{name}'] = (size,)
+        shapes['l2.spikes'] = (self.context_size,)
+        shapes['l3.spikes'] = (self.act_dim,)
+        shapes['l3.train'] = (self.config['snn']['spike_train_length'], self.act_dim)
+        return shapes
+
+    def initial_state(self, population, episodes):
+        state = {}
+        for layer, size in self.layer_sizes.items():
+            for name, value in self.neuron.initial_state((population, episodes, size)).items():
+                state[f'{layer}.{name}'] = value
+        state['l2.spikes'] = np.zeros((population, episodes, self.context_size), dtype=bool)
+        state['l3.spikes'] = np.zeros((population, episodes, self.act_dim), dtype=bool)
+        state['l3.train'] = np.zeros(
+            (population, episodes, self.config['snn']['spike_train_length'], self.act_dim),
+            dtype=bool)
+        return state
+
+    def prepare(self, arrays):
+        params = dict(arrays)
+        for layer in self.layer_sizes:
+            for name in self.neuron.param_names:
+                key = f'{layer}.{name}'
+                params[key] = arrays[key][:, None, :]  # (P, 1, n): broadcasts over episodes
+        params['out.gain'] = arrays['out.gain'][:, None, :]
+        return params
+
+    def _spiking_layer(self, layer, current, params, state, new_state):
+        neuron_state = {name: state[f'{layer}.{name}'] for name in self.neuron.state_names}
+        neuron_params = {name: params[f'{layer}.{name}'] for name in self.neuron.param_names}
+        neuron_state, spikes = self.neuron.step(neuron_state, current, neuron_params)
+        for name, value in neuron_state.items():
+            new_state[f'{layer}.{name}'] = value
+        return spikes
+
+    def step(self, params, state, obs):
+        new_state = {}
+        pre = preprocessor(obs, params)
+        spikes1 = self._spiking_layer(
+            'l1', linear(pre, params['l1.weight']), params, state, new_state)
+        inputs2 = np.concatenate([spikes1, state['l2.spikes'], state['l3.spikes']], axis=2)
+        spikes2 = self._spiking_layer(
+            'l2', linear(inputs2.astype(np.float64), params['l2.weight']), params, state,
+            new_state)
+        inputs3 = np.concatenate([spikes2, state['l3.spikes']], axis=2)
+        spikes3 = self._spiking_layer(
+            'l3', linear(inputs3.astype(np.float64), params['l3.weight']), params, state,
+            new_state)
+        train = np.concatenate([state['l3.train'][:, :, 1:], spikes3[:, :, None, :]], axis=2)
+        frequency = np.count_nonzero(train, axis=2) / train.shape[2]
+        action = np.sin(params['out.gain'] * frequency)
+        new_state['l2.spikes'] = spikes2
+        new_state['l3.spikes'] = spikes3
+        new_state['l3.train'] = train
+        return action, new_state
