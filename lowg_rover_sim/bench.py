@@ -1,0 +1,154 @@
+"""``lowg-bench``: batched simulation throughput against the physics limit.
+
+Measured in one run, on the same model and the same controls:
+
+1. ``env_steps_per_s``: control steps per second of ``make_vec(task, envs)`` driven by
+   smooth open-loop controls (random-phase sinusoids, a gait-like pattern; episodes that
+   end are autoreset, and that cost is counted).
+2. the single-thread ``mj_step`` rate: a sample of the same environments replayed from
+   their recorded start states with the recorded controls on one thread (plain
+   ``mj_step(model, data, frame_skip)`` calls).
+3. ``physics_limit_steps_per_s`` = threads * single-thread mj_step rate / frame_skip,
+   in control steps per second, and ``ratio_to_physics_limit`` = 1 / 3.
+
+The rover's single-thread rate is also reported beside Ant-v5's, measured in the same run
+(``--no-compare`` skips that). With ``--controller ARCH`` the time of one batched policy
+step at the same batch is printed beside the time of one physics control step.
+The last line is one JSON object (``--json``).
+"""
+import argparse
+import json
+import sys
+import time
+
+import mujoco
+import numpy as np
+
+from lowg_rover_sim.cli import cli_errors, ros_args_stripped
+from lowg_rover_sim.tasks import TASKS
+from lowg_rover_sim.vec_env import FULL_PHYSICS, make_vec
+
+
+def open_loop_controls(rng: np.random.Generator, steps: int, n: int, act_dim: int,
+                       dt_s: float) -> np.ndarray:
+    """(steps, n, act_dim) smooth controls in [-0.6, 0.6]: sinusoids of 0.5-2 Hz."""
+    freq = rng.uniform(0.5, 2.0, (1, n, act_dim))
+    phase = rng.uniform(0, 2 * np.pi, (1, n, act_dim))
+    t = np.arange(steps)[:, None, None] * dt_s
+    return 0.6 * np.sin(2 * np.pi * freq * t + phase)
+
+
+def measure_env(task: str, envs: int, threads: int, steps: int, seed: int):
+    """Return (env_steps_per_s, start states, controls, env) for the batched run."""
+    env = make_vec(task, envs, seed=seed, num_threads=threads, autoreset=True)
+    env.reset(seed=seed)
+    starts = [env.data(i) for i in range(min(envs, 64))]
+    start_states = []
+    for d in starts:
+        s = np.zeros(mujoco.mj_stateSize(env.model, FULL_PHYSICS))
+        mujoco.mj_getState(env.model, d, s, FULL_PHYSICS)
+        start_states.append(s)
+    controls = open_loop_controls(np.random.default_rng(seed), steps, envs, env.task.act_dim,
+                                  env.task.dt_s)
+    env.step(controls[0])  # warm up the thread pool
+    t0 = time.perf_counter()
+    for k in range(1, steps):
+        env.step(controls[k])
+    elapsed = time.perf_counter() - t0
+    return envs * (steps - 1) / elapsed, np.array(start_states), controls, env
+
+
+def single_thread_mj_step_rate(env, start_states: np.ndarray, controls: np.ndarray) -> float:
+    """mj_step calls per second on one thread, replaying recorded states and controls."""
+    m, fs = env.model, env.task.frame_skip
+    datas = []
+    for s in start_states:
+        d = mujoco.MjData(m)
+        mujoco.mj_setState(m, d, s, FULL_PHYSICS)
+        mujoco.mj_forward(m, d)
+        datas.append(d)
+    steps = controls.shape[0]
+    t0 = time.perf_counter()
+    for i, d in enumerate(datas):
+        for k in range(steps):
+            d.ctrl[:] = controls[k, i]
+            mujoco.mj_step(m, d, fs)
+    elapsed = time.perf_counter() - t0
+    return len(datas) * steps * fs / elapsed
+
+
+def time_controller(arch: str, env, envs: int) -> float | None:
+    """Seconds per batched policy step at ``envs`` rows (100 individuals x the rest)."""
+    try:
+        from lowg_snn_controller import make_policy
+        from lowg_snn_controller.bench import time_policy_step
+    except ImportError:
+        return None
+    individuals = 100 if envs % 100 == 0 else 1
+    policy = make_policy(arch, env.task.obs_dim, env.task.act_dim)
+    return time_policy_step(policy, individuals, envs // individuals)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='lowg-bench', description=__doc__.split('\n\n')[0])
+    parser.add_argument('--task', default='moon', choices=TASKS)
+    parser.add_argument('--envs', type=int, default=1500,
+                        help='batch size (default 1500 = 100 individuals x 15 episodes)')
+    parser.add_argument('--threads', type=int, default=2, help='physics threads (default 2)')
+    parser.add_argument('--steps', type=int, default=60, help='control steps to time')
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--controller', choices=('snn', 'rnn', 'mlp'), default=None,
+                        help='also time one batched policy step of this architecture')
+    parser.add_argument('--no-compare', action='store_true',
+                        help='skip the Ant-v5 single-thread reference')
+    parser.add_argument('--json', action='store_true', help='end with one JSON line')
+    return parser
+
+
+@cli_errors
+def main(argv=None) -> int:
+    args = build_parser().parse_args(ros_args_stripped(argv))
+    if args.envs < 1 or args.threads < 1 or args.steps < 2:
+        raise ValueError('--envs and --threads must be >= 1 and --steps >= 2')
+    rate, starts, controls, env = measure_env(args.task, args.envs, args.threads, args.steps,
+                                              args.seed)
+    mj_rate = single_thread_mj_step_rate(env, starts, controls)
+    fs = env.task.frame_skip
+    limit = args.threads * mj_rate / fs
+    result = {
+        'task': args.task, 'envs': args.envs, 'threads': args.threads,
+        'env_steps_per_s': round(rate, 1),
+        'physics_limit_steps_per_s': round(limit, 1),
+        'ratio_to_physics_limit': round(rate / limit, 4),
+        'mj_steps_per_control_step': fs,
+        'single_thread_mj_steps_per_s': round(mj_rate, 1),
+    }
+    print(f'{args.task}: {rate:,.0f} env steps/s with {args.threads} threads at a batch of '
+          f'{args.envs}; physics limit {limit:,.0f} ({args.threads} x {mj_rate:,.0f} mj_step/s '
+          f'/ {fs}); ratio {rate / limit:.3f}')
+    if args.controller:
+        policy_s = time_controller(args.controller, env, args.envs)
+        if policy_s is not None:
+            physics_s = args.envs / rate
+            result.update(controller=args.controller, controller_step_s=policy_s,
+                          physics_control_step_s=physics_s,
+                          controller_to_physics=round(policy_s / physics_s, 4))
+            print(f'{args.controller} policy step at {args.envs} rows: {policy_s * 1e3:.2f} ms; '
+                  f'physics control step: {physics_s * 1e3:.2f} ms '
+                  f'({100 * policy_s / physics_s:.1f}%)')
+    env.close()
+    if not args.no_compare:
+        other = 'ant' if args.task != 'ant' else 'moon'
+        o_rate, o_starts, o_controls, o_env = measure_env(other, 64, 1, 40, args.seed)
+        o_mj = single_thread_mj_step_rate(o_env, o_starts, o_controls)
+        o_env.close()
+        result[f'{other}_single_thread_mj_steps_per_s'] = round(o_mj, 1)
+        print(f'single-thread mj_step/s, same run: {args.task} {mj_rate:,.0f}, '
+              f'{other} {o_mj:,.0f}')
+    if args.json:
+        print(json.dumps(result))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

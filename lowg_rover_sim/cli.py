@@ -1,0 +1,55 @@
+"""What every command-line entry point shares: ROS argument stripping, loopback-only DDS
+by default, and one-line errors instead of tracebacks for user mistakes."""
+import functools
+import os
+import sys
+
+
+def default_loopback() -> None:
+    """Keep DDS discovery on this machine unless the user chose otherwise.
+
+    Sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` when it is unset; set it to
+    ``SUBNET`` to reach a real rover on the network.
+    """
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+
+def ros_args_stripped(argv=None) -> list[str]:
+    """Command-line arguments without ``--ros-args ... [--]``, as ROS executables must."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if '--ros-args' not in argv:
+        return argv
+    start = argv.index('--ros-args')
+    end = argv.index('--', start) + 1 if '--' in argv[start:] else len(argv)
+    return argv[:start] + argv[end:]
+
+
+def ros_args_only(argv=None) -> list[str]:
+    """The ``--ros-args ...`` part of the command line (for rclpy.init)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if '--ros-args' not in argv:
+        return []
+    start = argv.index('--ros-args')
+    end = argv.index('--', start) if '--' in argv[start:] else len(argv)
+    return argv[start:end]
+
+
+class UserError(Exception):
+    """A mistake of the user's that the command reports in one line (exit status 2)."""
+
+
+def cli_errors(main):
+    """Run ``main`` with loopback DDS defaulted; user errors print one line, exit 2."""
+    @functools.wraps(main)
+    def wrapper(*args, **kwargs):
+        default_loopback()
+        try:
+            return main(*args, **kwargs)
+        except KeyboardInterrupt:
+            print('interrupted', file=sys.stderr)
+            return 130
+        except (UserError, ValueError, FileNotFoundError, PermissionError) as error:
+            prog = os.path.basename(sys.argv[0]) or 'lowg'
+            print(f'{prog}: error: {error}', file=sys.stderr)
+            return 2
+    return wrapper

@@ -1,0 +1,245 @@
+"""The tasks: the rover in its worlds (thesis 4.5) and Gymnasium's v5 benchmarks (4.4).
+
+A task owns a compiled MuJoCo model and computes, for a whole batch at once, the
+observation, the named reward terms and the termination from the per-environment
+buffers the vector env gathers after each control step (:class:`StepBuffers`).
+Nothing here steps physics; nothing here imports ROS.
+"""
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from lowg_rover_sim.config import load_sim_config, load_worlds, SimConfig, WorldConfig
+from lowg_rover_sim.rover_model import build_rover_model, rover_index
+
+ROVER_TASKS = ('mars', 'moon', 'ceres', 'earth')
+BENCHMARK_TASKS = ('swimmer', 'halfcheetah', 'ant')
+VARIANT_TASKS = ('ceres_low_movement_cost',)
+TASKS = ROVER_TASKS + BENCHMARK_TASKS + VARIANT_TASKS
+
+
+class UnknownTaskError(ValueError):
+    """An unknown task name; the message lists the valid ones."""
+
+
+@dataclass
+class StepBuffers:
+    """What the vector env copies out of each MjData, one row per environment."""
+
+    qpos: np.ndarray       # (N, nq)
+    qvel: np.ndarray       # (N, nv)
+    sensordata: np.ndarray  # (N, nsensordata)
+    main_xpos: np.ndarray  # (N, 3) world position of the task's main body
+    time_s: np.ndarray     # (N,)
+    sensor_max: np.ndarray  # (N, nsensordata) max over the control step's physics steps
+    cfrc_ext: np.ndarray | None = None  # (N, nbody, 6), only for tasks that observe it
+
+    @classmethod
+    def allocate(cls, model: mujoco.MjModel, n: int, with_cfrc_ext: bool) -> 'StepBuffers':
+        return cls(np.zeros((n, model.nq)), np.zeros((n, model.nv)),
+                   np.zeros((n, model.nsensordata)), np.zeros((n, 3)), np.zeros(n),
+                   np.zeros((n, model.nsensordata)),
+                   np.zeros((n, model.nbody, 6)) if with_cfrc_ext else None)
+
+
+class Task:
+    """A batched task. Subclasses define the model, observation, reward and termination.
+
+    Attributes: ``name``, ``model``, ``frame_skip``, ``dt_s`` (control step, s),
+    ``max_episode_steps``, ``obs_dim``, ``act_dim``, ``main_body`` (body id whose x
+    velocity is rewarded), ``needs_cfrc_ext``, ``reward_terms`` (names in ``info``),
+    ``default_reset_noise_scale``.
+    """
+
+    name: str
+    model: mujoco.MjModel
+    frame_skip: int
+    max_episode_steps: int = 1000
+    main_body: int = 1
+    needs_cfrc_ext: bool = False
+    reward_terms: tuple[str, ...] = ()
+    default_reset_noise_scale: float = 0.1
+
+    @property
+    def dt_s(self) -> float:
+        return float(self.model.opt.timestep * self.frame_skip)
+
+    @property
+    def act_dim(self) -> int:
+        return int(self.model.nu)
+
+    obs_dim: int
+
+    def initial_state(self, rng: np.random.Generator, noise_scale: float):
+        """Return (qpos, qvel) of a new episode drawn from ``rng``."""
+        raise NotImplementedError
+
+    def observe(self, buf: StepBuffers, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+        raise NotImplementedError
+
+    def reward(self, buf: StepBuffers, x_before: np.ndarray, actions: np.ndarray):
+        """Return (terms: name -> (N,) array, terminated (N,) bool). Reward = sum(terms)."""
+        raise NotImplementedError
+
+
+class RoverTask(Task):
+    """The rover on flat ground in a low-gravity world (thesis 1.1, 4.5).
+
+    ## Action space
+    ``Box(-1, 1, (13,))``: efforts as fractions of the effort limits, in
+    ``rover_model.ACTUATED_JOINTS`` order (12 leg joints, front_left ... rear_right, each
+    shoulder_yaw, shoulder_pitch, elbow; then the reaction wheel).
+
+    ## Observation space (35,) -- all of it is what /joint_states and /imu carry
+    | index  | observation                                      | unit     |
+    |--------|--------------------------------------------------|----------|
+    | 0-11   | leg joint positions (ACTUATED_JOINTS order)      | rad      |
+    | 12-24  | joint velocities, 12 legs then the wheel          | rad/s    |
+    | 25-28  | body orientation quaternion (w, x, y, z), world  | -        |
+    | 29-31  | body angular velocity (IMU gyro, body frame)     | rad/s    |
+    | 32-34  | body linear acceleration (IMU accelerometer, body frame, includes gravity) | m/s^2 |
+
+    ## Reward: the sum of the named terms (each in ``info``)
+    | term             | value per control step                                            |
+    |------------------|-------------------------------------------------------------------|
+    | reward_forward   | forward_weight * body x velocity (m/s)                            |
+    | reward_energy    | -energy_weight * g/9.81 * sum(action^2)                           |
+    | reward_impact    | -impact_weight * g/9.81 * sum over limbs of max(0, F - threshold*g/9.81) |
+    |                  | F: the limb's peak ground contact force over the control step (N)  |
+    | reward_survive   | survival_reward while the episode runs                            |
+
+    ## Episode end
+    Terminated when the body or the wheel touches the ground (touch sensor > 0 in any
+    physics step of the control step), whatever the force; truncated after
+    ``episode_steps`` (1000) control steps.
+    """
+
+    reward_terms = ('reward_forward', 'reward_energy', 'reward_impact', 'reward_survive')
+    obs_dim = 35
+
+    def __init__(self, world: WorldConfig, sim: SimConfig):
+        self.name = world.name
+        self.world = world
+        self.sim = sim
+        self.model = build_rover_model(world.gravity_mps2, sim)
+        self.index = rover_index(self.model)
+        self.frame_skip = sim.frame_skip
+        self.max_episode_steps = sim.episode_steps
+        self.main_body = self.index.body_id
+        self.default_reset_noise_scale = sim.reset_noise_scale
+        self._init_qpos = self.model.qpos0.copy()
+        self._init_qpos[2] = sim.spawn_height_m
+
+    def initial_state(self, rng, noise_scale):
+        """Legs and wheel get uniform noise in [-scale, scale] (rad, rad/s); the body spawns
+        upright at ``spawn_height_m`` with the same noise on its velocities."""
+        qpos = self._init_qpos.copy()
+        qvel = np.zeros(self.model.nv)
+        legs = self.index.leg_qpos
+        qpos[legs] += rng.uniform(-noise_scale, noise_scale, legs.size)
+        qvel += rng.uniform(-noise_scale, noise_scale, self.model.nv)
+        return qpos, qvel
+
+    def observe(self, buf, rows=slice(None)):
+        i = self.index
+        s = buf.sensordata[rows]
+        return np.concatenate([buf.qpos[rows][:, i.leg_qpos], buf.qvel[rows][:, i.joint_qvel],
+                               s[:, i.imu_quat], s[:, i.imu_gyro], s[:, i.imu_accel]], axis=1)
+
+    def reward(self, buf, x_before, actions):
+        world, i = self.world, self.index
+        x_velocity = (buf.main_xpos[:, 0] - x_before) / self.dt_s
+        force = buf.sensor_max[:, i.limb_touch]
+        excess = np.maximum(force - world.impact_threshold_n, 0.0).sum(axis=1)
+        touched = (buf.sensor_max[:, i.body_touch] > 0) | (buf.sensor_max[:, i.wheel_touch] > 0)
+        terms = {
+            'reward_forward': world.reward.forward_weight * x_velocity,
+            'reward_energy': -world.energy_weight * np.square(actions).sum(axis=1),
+            'reward_impact': -world.impact_weight * excess,
+            'reward_survive': np.where(touched, 0.0, world.reward.survival_reward),
+        }
+        return terms, touched
+
+
+class GymnasiumTask(Task):
+    """A Gymnasium v5 MuJoCo benchmark, batched, with its model, observation, reward and
+    termination unchanged (``gymnasium.make('<Name>-v5')``'s defaults)."""
+
+    def __init__(self, name: str):
+        from gymnasium.envs.mujoco import ant_v5, half_cheetah_v5, swimmer_v5
+
+        module, xml = {'swimmer': (swimmer_v5, 'swimmer.xml'),
+                       'halfcheetah': (half_cheetah_v5, 'half_cheetah.xml'),
+                       'ant': (ant_v5, 'ant.xml')}[name]
+        self.name = name
+        path = Path(module.__file__).parent / 'assets' / xml
+        self.model = mujoco.MjModel.from_xml_path(str(path))
+        self.frame_skip = {'swimmer': 4, 'halfcheetah': 5, 'ant': 5}[name]
+        self.default_reset_noise_scale = 0.1
+        data = mujoco.MjData(self.model)
+        self._init_qpos = data.qpos.copy()
+        self._init_qvel = data.qvel.copy()
+        self.needs_cfrc_ext = name == 'ant'
+        self.main_body = 1
+        if name == 'swimmer':
+            self.obs_dim = self.model.nq - 2 + self.model.nv
+            self.reward_terms = ('reward_forward', 'reward_ctrl')
+        elif name == 'halfcheetah':
+            self.obs_dim = self.model.nq - 1 + self.model.nv
+            self.reward_terms = ('reward_forward', 'reward_ctrl')
+        else:
+            self.obs_dim = self.model.nq - 2 + self.model.nv + (self.model.nbody - 1) * 6
+            self.reward_terms = ('reward_forward', 'reward_ctrl', 'reward_contact',
+                                 'reward_survive')
+
+    def initial_state(self, rng, noise_scale):
+        """As Gymnasium's ``reset_model``: uniform qpos noise; qvel noise uniform (Swimmer)
+        or scale * standard normal (HalfCheetah, Ant)."""
+        qpos = self._init_qpos + rng.uniform(-noise_scale, noise_scale, self.model.nq)
+        if self.name == 'swimmer':
+            qvel = self._init_qvel + rng.uniform(-noise_scale, noise_scale, self.model.nv)
+        else:
+            qvel = self._init_qvel + noise_scale * rng.standard_normal(self.model.nv)
+        return qpos, qvel
+
+    def observe(self, buf, rows=slice(None)):
+        qpos, qvel = buf.qpos[rows], buf.qvel[rows]
+        if self.name == 'halfcheetah':
+            return np.concatenate([qpos[:, 1:], qvel], axis=1)
+        if self.name == 'swimmer':
+            return np.concatenate([qpos[:, 2:], qvel], axis=1)
+        contact = np.clip(buf.cfrc_ext[rows][:, 1:], -1.0, 1.0).reshape(qpos.shape[0], -1)
+        return np.concatenate([qpos[:, 2:], qvel, contact], axis=1)
+
+    def reward(self, buf, x_before, actions):
+        x_velocity = (buf.main_xpos[:, 0] - x_before) / self.dt_s
+        n = actions.shape[0]
+        if self.name in ('swimmer', 'halfcheetah'):
+            weight = 1e-4 if self.name == 'swimmer' else 0.1
+            return ({'reward_forward': 1.0 * x_velocity,
+                     'reward_ctrl': -weight * np.sum(np.square(actions), axis=1)},
+                    np.zeros(n, dtype=bool))
+        state = np.concatenate([buf.qpos, buf.qvel], axis=1)
+        z = buf.qpos[:, 2]
+        healthy = np.isfinite(state).all(axis=1) & (z >= 0.2) & (z <= 1.0)
+        contact = np.clip(buf.cfrc_ext, -1.0, 1.0)
+        terms = {
+            'reward_forward': x_velocity * 1,
+            'reward_ctrl': -0.5 * np.sum(np.square(actions), axis=1),
+            'reward_contact': -5e-4 * np.sum(np.square(contact).reshape(n, -1), axis=1),
+            'reward_survive': healthy * 1.0,
+        }
+        return terms, ~healthy
+
+
+def make_task(name: str, *, sim_config: SimConfig | None = None,
+              worlds_path: str | None = None) -> Task:
+    """Build the task called ``name`` (see TASKS)."""
+    if name in BENCHMARK_TASKS:
+        return GymnasiumTask(name)
+    if name in ROVER_TASKS + VARIANT_TASKS:
+        worlds = load_worlds(worlds_path)
+        return RoverTask(worlds[name], sim_config or load_sim_config())
+    raise UnknownTaskError(f'unknown task {name!r}; valid tasks: {", ".join(TASKS)}')
