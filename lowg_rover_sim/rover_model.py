@@ -1,5 +1,9 @@
 """The rover's MuJoCo model, built from ``urdf/rover.urdf`` (thesis 1.1.1, Table 1).
 
+Motors take efforts in N m (``ctrl``, clamped to the effort limits): the policy's action
+in [-1, 1] times the effort limit, a product computed in one place
+(:meth:`Task.action_to_effort`) on every path, headless or ROS.
+
 MuJoCo compiles the URDF; this module adds what a URDF cannot say: a free joint for the
 body, the ground plane, 13 motors (12 leg joints, then the reaction wheel) with effort
 limits, the IMU (orientation, angular velocity, linear acceleration at the body centre),
@@ -103,7 +107,7 @@ def build_rover_spec(gravity_mps2: float, sim: SimConfig) -> mujoco.MjSpec:
         effort = sim.wheel_effort_nm if joint == WHEEL_JOINT else sim.leg_effort_nm
         spec.add_actuator(name=f'{joint}_motor', target=joint,
                           trntype=mujoco.mjtTrn.mjTRN_JOINT,
-                          gear=[effort, 0, 0, 0, 0, 0], ctrlrange=[-1.0, 1.0], ctrllimited=True)
+                          gear=[1, 0, 0, 0, 0, 0], ctrlrange=[-effort, effort], ctrllimited=True)
     for j in spec.joints:
         if j.name in LEG_JOINTS:
             j.armature = 0.05

@@ -72,6 +72,18 @@ class Task:
 
     obs_dim: int
 
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """(act_dim,) what an action of 1 means in ``ctrl`` units (N m for the rover)."""
+        return np.ones(self.act_dim)
+
+    def action_to_effort(self, actions: np.ndarray) -> np.ndarray:
+        """Actions in [-1, 1] -> motor commands (``ctrl``); the one place this is computed."""
+        return actions * self.effort_limits
+
+    def effort_to_action(self, efforts: np.ndarray) -> np.ndarray:
+        return efforts / self.effort_limits
+
     def initial_state(self, rng: np.random.Generator, noise_scale: float):
         """Return (qpos, qvel) of a new episode drawn from ``rng``."""
         raise NotImplementedError
@@ -88,7 +100,8 @@ class RoverTask(Task):
     """The rover on flat ground in a low-gravity world (thesis 1.1, 4.5).
 
     ## Action space
-    ``Box(-1, 1, (13,))``: efforts as fractions of the effort limits, in
+    ``Box(-1, 1, (13,))``: efforts as fractions of the effort limits (60 N m legs, 10 N m
+    wheel; the motors get ``action_to_effort(action)`` in N m), in
     ``rover_model.ACTUATED_JOINTS`` order (12 leg joints, front_left ... rear_right, each
     shoulder_yaw, shoulder_pitch, elbow; then the reaction wheel).
 
@@ -131,6 +144,10 @@ class RoverTask(Task):
         self.default_reset_noise_scale = sim.reset_noise_scale
         self._init_qpos = self.model.qpos0.copy()
         self._init_qpos[2] = sim.spawn_height_m
+
+    @property
+    def effort_limits(self):
+        return self.model.actuator_ctrlrange[:, 1].copy()
 
     def initial_state(self, rng, noise_scale):
         """Legs and wheel get uniform noise in [-scale, scale] (rad, rad/s); the body spawns

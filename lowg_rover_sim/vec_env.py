@@ -222,20 +222,34 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         return obs, {'episode_step': self._steps.copy()}
 
     def step(self, actions):
-        actions = np.asarray(actions, dtype=np.float64)
+        """Step every live environment by one control step with ``actions`` in [-1, 1]."""
+        actions = self._checked(actions, 'action')
+        return self._step(actions, self.task.action_to_effort(actions))
+
+    def step_efforts(self, efforts):
+        """Step with motor commands (``ctrl`` units: N m for the rover), as the ROS sim node
+        receives them; the energy term sees ``effort_to_action(efforts)``."""
+        efforts = self._checked(efforts, 'effort')
+        return self._step(self.task.effort_to_action(efforts), efforts)
+
+    def _checked(self, values, what):
+        values = np.asarray(values, dtype=np.float64)
         expected = (self.num_envs, self.task.act_dim)
-        if actions.shape != expected:
-            raise ValueError(f'action batch has shape {actions.shape}, expected {expected} '
+        if values.shape != expected:
+            raise ValueError(f'{what} batch has shape {values.shape}, expected {expected} '
                              f'(num_envs, action size of task {self.task.name!r})')
+        return values
+
+    def _step(self, actions, efforts):
         n = self.num_envs
         resetting = self._pending_reset.copy()
         if resetting.any():
             self._reset_rows(np.flatnonzero(resetting).tolist())
-        finite = np.isfinite(actions).all(axis=1)
+        finite = np.isfinite(efforts).all(axis=1) & np.isfinite(actions).all(axis=1)
         live = ~self._done & ~resetting
         stepping = live & finite
         x_before = self._buf.main_xpos[:, 0].copy()
-        self._ctrl[stepping] = actions[stepping]
+        self._ctrl[stepping] = efforts[stepping]
         self._run_physics(stepping)
         self._steps[stepping] += 1
 
