@@ -283,6 +283,11 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         return obs, reward, terminated, truncated, info
 
     @property
+    def buffers(self) -> StepBuffers:
+        """The state copied out after the last reset or step (read-only by convention)."""
+        return self._buf
+
+    @property
     def episode_done(self) -> np.ndarray:
         """(num_envs,) bool: the environments whose episode has ended."""
         return self._done.copy()
