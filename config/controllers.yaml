@@ -46,12 +46,12 @@ neurons:
       c: [-80.0, -40.0]
       d: [0.0, 10.0]
       threshold: [10.0, 50.0]
-    init:
-      k1: [0.035, 0.045]
-      k2: [4.5, 5.5]
-      k3: [130.0, 150.0]
+    init:                   # near 0.04, 5, 140: wider spreads can lose the resting state
+      k1: [0.0395, 0.04]    # ((k2 - b)^2 < 4 k1 k3) and the neuron then fires without input
+      k2: [5.0, 5.05]
+      k3: [139.0, 140.0]
       a: [0.01, 0.05]
-      b: [0.15, 0.25]
+      b: [0.2, 0.25]
       c: [-70.0, -50.0]
       d: [2.0, 8.0]
       threshold: [28.0, 32.0]

@@ -7,12 +7,12 @@ import numpy as np
 
 
 def time_policy_step(policy, P: int, E: int, steps: int = 50, seed: int = 0) -> float:
-    '''Median wall time in seconds of ``policy.step`` for ``P`` individuals x ``E`` episodes.
+    """Median wall time in seconds of ``policy.step`` for ``P`` individuals x ``E`` episodes.
 
     Genomes come from ``policy.init_genomes`` and observations are standard normal, both
     drawn from ``np.random.default_rng(seed)``; ``unpack`` and three warm-up steps are not
     timed, the state is carried from step to step as in an episode.
-    '''
+    """
     rng = np.random.default_rng(seed)
     params = policy.unpack(policy.init_genomes(rng, P))
     state = policy.initial_state(P, E)

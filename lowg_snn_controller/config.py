@@ -72,8 +72,10 @@ DEFAULTS: dict[str, Any] = {
                 'd': _pair(0.0, 10.0), 'threshold': _pair(10.0, 50.0),
             },
             'init': {
-                'k1': _pair(0.035, 0.045), 'k2': _pair(4.5, 5.5), 'k3': _pair(130.0, 150.0),
-                'a': _pair(0.01, 0.05), 'b': _pair(0.15, 0.25), 'c': _pair(-70.0, -50.0),
+                # near Izhikevich's 0.04, 5, 140: wider spreads lose the resting state
+                # ((k2 - b)^2 < 4 k1 k3) and the neuron fires without input
+                'k1': _pair(0.0395, 0.04), 'k2': _pair(5.0, 5.05), 'k3': _pair(139.0, 140.0),
+                'a': _pair(0.01, 0.05), 'b': _pair(0.2, 0.25), 'c': _pair(-70.0, -50.0),
                 'd': _pair(2.0, 8.0), 'threshold': _pair(28.0, 32.0),
             },
         },
@@ -86,7 +88,7 @@ DEFAULTS: dict[str, Any] = {
 
 
 def default_config_path() -> Path | None:
-    '''``config/controllers.yaml`` next to the package, else the installed share copy.'''
+    """``config/controllers.yaml`` next to the package, else the installed share copy."""
     candidates = (
         Path(__file__).resolve().parents[1] / 'config' / CONFIG_NAME,
         Path(sys.prefix) / 'share' / 'lowg_rover_sim' / 'config' / CONFIG_NAME,
@@ -102,7 +104,7 @@ def _type_name(value: Any) -> str:
 
 
 def _coerce(key: str, default: Any, value: Any) -> Any:
-    '''Check ``value`` against the type of ``default``; return the normalised value.'''
+    """Check ``value`` against the type of ``default``; return the normalised value."""
     if isinstance(default, dict):
         if not isinstance(value, Mapping):
             raise ValueError(f'{key}: expected a mapping, got {_type_name(value)}')
@@ -154,10 +156,10 @@ def _merge(prefix: str, defaults: Mapping, overrides: Mapping) -> dict:
 
 
 def validate(overrides: Mapping | None, base: Mapping | None = None) -> dict:
-    '''Merge ``overrides`` over ``base`` (default :data:`DEFAULTS`), type-checking each key.
+    """Merge ``overrides`` over ``base`` (default :data:`DEFAULTS`), type-checking each key.
 
     Returns a new fully populated config; raises ValueError (one line) on bad input.
-    '''
+    """
     base = DEFAULTS if base is None else base
     if overrides is None:
         return copy.deepcopy(dict(base))
@@ -175,11 +177,11 @@ def validate(overrides: Mapping | None, base: Mapping | None = None) -> dict:
 
 
 def load_config(path: str | Path | None = None) -> dict:
-    '''Read ``controllers.yaml`` (``path`` or :func:`default_config_path`) with safe_load.
+    """Read ``controllers.yaml`` (``path`` or :func:`default_config_path`) with safe_load.
 
     A missing default file means the built-in :data:`DEFAULTS`. Raises ValueError (one
     line) if the file is not valid YAML or fails validation.
-    '''
+    """
     path = default_config_path() if path is None else Path(path)
     if path is None:
         return validate(None)
@@ -195,12 +197,12 @@ def load_config(path: str | Path | None = None) -> dict:
 
 
 def effective_config(overrides: Mapping | None = None) -> dict:
-    '''controllers.yaml with ``overrides`` (same layout as the file) merged on top.'''
+    """controllers.yaml with ``overrides`` (same layout as the file) merged on top."""
     return validate(overrides, base=load_config())
 
 
 def to_jsonable(value: Any) -> Any:
-    '''Tuples -> lists, recursively (for descriptions).'''
+    """Tuples -> lists, recursively (for descriptions)."""
     if isinstance(value, Mapping):
         return {str(k): to_jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

@@ -1,4 +1,4 @@
-'''Flat genome layout: named blocks of one float64 vector (direct encoding, thesis 3).
+"""Flat genome layout: named blocks of one float64 vector (direct encoding, thesis 3).
 
 Every parameter of a network is one gene (1-1 direct encoding, thesis chapter 3). A
 :class:`GenomeLayout` is an ordered list of :class:`GeneBlock` (name, shape, how to
@@ -10,7 +10,7 @@ Initialisation (:meth:`GenomeLayout.init_genomes`): weights ``N(0, (scale/sqrt(f
 biases ``N(0, bias_std^2)``, bounded parameters uniform in their init range. Bounded blocks
 (neuron parameters, output gains) are clipped to their bounds by :meth:`GenomeLayout.unpack`,
 so any real-valued genome (after any mutation) decodes to a sane network.
-'''
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -42,18 +42,18 @@ class GeneBlock:
 
 
 def weight_block(name: str, fan_in: int, fan_out: int, scale: float) -> GeneBlock:
-    '''Dense weight matrix ``(fan_in, fan_out)``, init ``N(0, (scale / sqrt(fan_in))^2)``.'''
+    """Dense weight matrix ``(fan_in, fan_out)``, init ``N(0, (scale / sqrt(fan_in))^2)``."""
     return GeneBlock(name, (fan_in, fan_out), ('normal', scale / math.sqrt(fan_in)))
 
 
 def bias_block(name: str, size: int, std: float) -> GeneBlock:
-    '''Bias vector ``(size,)``, init ``N(0, std^2)``.'''
+    """Bias vector ``(size,)``, init ``N(0, std^2)``."""
     return GeneBlock(name, (size,), ('normal', std))
 
 
 class GenomeLayout:
-    '''Ordered gene blocks of one architecture; ``size`` and ``slices`` are pure functions
-    of the blocks.'''
+    """Ordered gene blocks of one architecture; ``size`` and ``slices`` are pure functions
+    of the blocks."""
 
     def __init__(self, blocks: list[GeneBlock]):
         names = [block.name for block in blocks]
@@ -68,7 +68,7 @@ class GenomeLayout:
         self.size = start
 
     def init_genomes(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        '''``(n, size)`` float64 initial genomes drawn from ``rng`` (block by block).'''
+        """``(n, size)`` float64 initial genomes drawn from ``rng`` (block by block)."""
         if not isinstance(rng, np.random.Generator):
             raise TypeError('init_genomes: rng must be a numpy.random.Generator')
         genomes = np.empty((int(n), self.size), dtype=np.float64)
@@ -85,11 +85,11 @@ class GenomeLayout:
         return genomes
 
     def unpack(self, genomes: np.ndarray) -> dict[str, np.ndarray]:
-        '''Decode ``(P, size)`` genomes into name -> C-contiguous ``(P, *shape)`` arrays.
+        """Decode ``(P, size)`` genomes into name -> C-contiguous ``(P, *shape)`` arrays.
 
         Bounded blocks are clipped to their bounds. Raises ValueError on a wrong shape or
         non-finite genes. The input is not modified (every block is copied).
-        '''
+        """
         genomes = np.asarray(genomes, dtype=np.float64)
         if genomes.ndim != 2 or genomes.shape[1] != self.size:
             raise ValueError(

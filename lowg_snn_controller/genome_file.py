@@ -32,12 +32,12 @@ EXTRA_PREFIX = 'extra.'
 
 
 class GenomeFileError(ValueError):
-    '''A genome file that cannot be used; the message is one line: what and what is expected.'''
+    """A genome file that cannot be used; the message is one line: what and what is expected."""
 
 
 @dataclass
 class GenomeRecord:
-    '''Content of a genome file (see the module docstring for the fields).'''
+    """Content of a genome file (see the module docstring for the fields)."""
 
     genome: np.ndarray
     description: dict
@@ -47,7 +47,7 @@ class GenomeRecord:
     extra: dict = field(default_factory=dict)
 
     def policy(self):
-        '''The policy the genome belongs to (``policy_from_description``).'''
+        """The policy the genome belongs to (``policy_from_description``)."""
         from .policy import policy_from_description
 
         return policy_from_description(self.description)
@@ -79,7 +79,7 @@ def _check_genome(genome: np.ndarray, genome_size: int, where: str) -> np.ndarra
 
 def save_genome(path, genome, description, task: str, fitness: float,
                 extra: Mapping[str, Any] | None = None) -> Path:
-    '''Write a genome file atomically; returns its path.
+    """Write a genome file atomically; returns its path.
 
     Args:
         path: destination (``.npz`` recommended; the name is used as given).
@@ -91,7 +91,7 @@ def save_genome(path, genome, description, task: str, fitness: float,
 
     Raises GenomeFileError (nothing is written) if an argument is invalid.
 
-    '''
+    """
     path = Path(path)
     where = f'save_genome {path}'
     policy = _policy_for(description, where)
@@ -146,13 +146,13 @@ def _scalar_str(archive, key: str, where: str) -> str:
 
 
 def load_genome(path) -> GenomeRecord:
-    '''Read and validate a genome file written by :func:`save_genome`.
+    """Read and validate a genome file written by :func:`save_genome`.
 
     Raises GenomeFileError (one line) for: a missing path, a file that is not an npz (zip)
     archive, a truncated/corrupt archive, object arrays, missing keys, an unknown
     format_version, a bad description JSON, a genome of the wrong size for its
     architecture, non-finite genome or fitness values.
-    '''
+    """
     path = Path(path)
     where = str(path)
     if not path.is_file():

@@ -1,4 +1,4 @@
-'''Batched dense layers with batch-invariant rounding.
+"""Batched dense layers with batch-invariant rounding.
 
 All architectures push their rows through :func:`linear`: ``x (P, E, K) @ W (P, K, N)``,
 one weight matrix per individual ``p`` shared by its ``E`` episodes.
@@ -16,7 +16,7 @@ in the tests). So :func:`linear` only ever issues gemm calls of exactly
 gets the same bits whether it is computed alone (``P = E = 1``, padded to one block) or
 inside ``P = 100, E = 15``. The guarantee holds within one process configuration (same
 BLAS library, CPU kernel and thread count); it is not a cross-machine promise.
-'''
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -26,22 +26,22 @@ GEMM_BLOCK_ROWS = 8
 
 
 def padded_rows(episodes: int) -> int:
-    '''Smallest multiple of :data:`GEMM_BLOCK_ROWS` that holds ``episodes`` rows.'''
+    """Smallest multiple of :data:`GEMM_BLOCK_ROWS` that holds ``episodes`` rows."""
     return -(-episodes // GEMM_BLOCK_ROWS) * GEMM_BLOCK_ROWS
 
 
 def linear(x: np.ndarray, weight: np.ndarray, bias: np.ndarray | None = None) -> np.ndarray:
-    '''Per-individual affine map, batch invariant.
+    """Per-individual affine map, batch invariant.
 
     Args:
         x: ``(P, E, K)`` float64, ``E`` a multiple of :data:`GEMM_BLOCK_ROWS`.
         weight: ``(P, K, N)`` float64, C-contiguous.
-        bias: ``(P, N)`` or None.
+        bias: broadcastable to ``(P, E, N)`` (``(P, 1, N)`` or ``(P, E, N)``), or None.
 
     Returns:
         New ``(P, E, N)`` array ``x @ weight + bias``.
 
-    '''
+    """
     population, episodes, fan_in = x.shape
     if episodes % GEMM_BLOCK_ROWS:
         raise ValueError(
@@ -51,21 +51,26 @@ def linear(x: np.ndarray, weight: np.ndarray, bias: np.ndarray | None = None) ->
         population, episodes // GEMM_BLOCK_ROWS, GEMM_BLOCK_ROWS, fan_in)
     out = np.matmul(blocks, weight[:, None, :, :]).reshape(population, episodes, -1)
     if bias is not None:
-        out += bias[:, None, :]
+        out += bias
     return out
 
 
-def relu(x: np.ndarray) -> np.ndarray:
-    '''Rectified linear unit (new array).'''
-    return np.maximum(x, 0.0)
+def relu_(x: np.ndarray) -> np.ndarray:
+    """Rectified linear unit, in place on ``x`` (pass only arrays you own)."""
+    return np.maximum(x, 0.0, out=x)
+
+
+def tanh_(x: np.ndarray) -> np.ndarray:
+    """Hyperbolic tangent, in place on ``x`` (pass only arrays you own)."""
+    return np.tanh(x, out=x)
 
 
 def preprocessor(x: np.ndarray, params: dict, prefix: str = 'pre') -> np.ndarray:
-    '''MLP input preprocessor of the stratified networks (thesis 4.1, RNN and SNN).
+    """MLP input preprocessor of the stratified networks (thesis 4.1, RNN and SNN).
 
     ``in -> 2 in (ReLU) -> in (tanh)`` with genome blocks ``<prefix>.hidden.weight``
     ``(in, 2 in)``, ``<prefix>.hidden.bias``, ``<prefix>.out.weight`` ``(2 in, in)``,
     ``<prefix>.out.bias``. ``x``: ``(P, E, in)``; returns ``(P, E, in)`` in ``[-1, 1]``.
-    '''
-    hidden = relu(linear(x, params[f'{prefix}.hidden.weight'], params[f'{prefix}.hidden.bias']))
-    return np.tanh(linear(hidden, params[f'{prefix}.out.weight'], params[f'{prefix}.out.bias']))
+    """
+    hidden = relu_(linear(x, params[f'{prefix}.hidden.weight'], params[f'{prefix}.hidden.bias']))
+    return tanh_(linear(hidden, params[f'{prefix}.out.weight'], params[f'{prefix}.out.bias']))

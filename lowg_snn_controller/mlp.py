@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from .genome import bias_block, weight_block
-from .layers import linear
+from .layers import linear, tanh_
 from .network import Network
 
 
@@ -52,6 +52,6 @@ class MLPNetwork(Network):
         population, episodes = obs.shape[:2]
         x = history.reshape(population, episodes, -1)
         for i in range(self.config['mlp']['hidden_layers']):
-            x = np.tanh(linear(x, params[f'hidden{i}.weight'], params[f'hidden{i}.bias']))
-        action = np.tanh(linear(x, params['out.weight'], params['out.bias']))
+            x = tanh_(linear(x, params[f'hidden{i}.weight'], params[f'hidden{i}.bias']))
+        action = tanh_(linear(x, params['out.weight'], params['out.bias']))
         return action, {'history': history}

@@ -1,11 +1,11 @@
-'''Base class of the controller architectures (thesis 4.1).
+"""Base class of the controller architectures (thesis 4.1).
 
 A network is pure: ``step(params, state, obs) -> (action, new_state)`` never modifies its
 arguments. ``params`` is the dict returned by :meth:`Network.prepare`, ``state`` a dict of
 arrays with leading axes ``(P, E)``; ``obs`` is ``(P, E, obs_dim)`` float64 and already
 sanitised (finite, clipped) by the policy, with ``E`` a multiple of
 ``layers.GEMM_BLOCK_ROWS`` (the policy pads it, see layers.py).
-'''
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -14,7 +14,7 @@ from .genome import GenomeLayout
 
 
 class Network:
-    '''Common part of MLP, RNN and SNN.'''
+    """Common part of MLP, RNN and SNN."""
 
     arch = ''
 
@@ -23,25 +23,50 @@ class Network:
         self.act_dim = int(act_dim)
         self.config = config
         self.layout = GenomeLayout(self.gene_blocks())
+        self.row_vectors = frozenset(b.name for b in self.layout.blocks if len(b.shape) == 1)
 
     def gene_blocks(self):
-        '''Ordered list of GeneBlock (the genome layout).'''
+        """Ordered list of GeneBlock (the genome layout)."""
         raise NotImplementedError
 
     def state_shapes(self) -> dict[str, tuple[int, ...]]:
-        '''name -> per-row shape of each state array (without the ``(P, E)`` axes).'''
+        """name -> per-row shape of each state array (without the ``(P, E)`` axes)."""
         raise NotImplementedError
 
     def initial_state(self, population: int, episodes: int) -> dict[str, np.ndarray]:
-        '''Episode-start state: zeros unless a subclass says otherwise.'''
+        """Episode-start state: zeros unless a subclass says otherwise."""
         return {
             name: np.zeros((population, episodes) + shape)
             for name, shape in self.state_shapes().items()
         }
 
     def prepare(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        '''Turn unpacked gene blocks into step-ready parameters (default: as they are).'''
-        return arrays
+        """Step-ready parameters from unpacked gene blocks.
+
+        1-D blocks (biases, neuron parameters, gains: one value per neuron) become
+        ``(P, 1, n)`` so that they broadcast over episodes; matrices stay ``(P, K, N)``.
+        """
+        return {
+            name: value[:, None, :] if value.ndim == 2 else value
+            for name, value in arrays.items()
+        }
+
+    def expand(self, params: dict[str, np.ndarray], rows: int, cache: dict) -> dict:
+        """``params`` with every ``(P, 1, n)`` array materialised as ``(P, rows, n)``.
+
+        Elementwise numpy operations against a broadcast ``(P, 1, n)`` operand are several
+        times slower than against a contiguous array of the full shape, so the copies are
+        made once per episode-row count and kept in ``cache`` (owned by the PolicyParams).
+        """
+        if rows not in cache:
+            cache[rows] = {
+                name: (np.ascontiguousarray(
+                    np.broadcast_to(value, (value.shape[0], rows, value.shape[2])))
+                    if value.ndim == 3 and value.shape[1] == 1 and name in self.row_vectors
+                    else value)
+                for name, value in params.items()
+            }
+        return cache[rows]
 
     def step(self, params, state, obs):
         raise NotImplementedError

@@ -21,6 +21,8 @@ from typing import Mapping
 
 import numpy as np
 
+from .scratch import scratch
+
 State = dict[str, np.ndarray]
 Params = Mapping[str, np.ndarray]
 
@@ -44,26 +46,37 @@ def berland_step(m, t, current, a, b, c):
         first branch).
 
     """
-    m = np.asarray(m, dtype=np.float64) + current
-    t = np.asarray(t, dtype=np.float64)
-    spikes = m >= t
-    quiet_m = a * m
-    if np.isfinite(m).all() and np.isfinite(quiet_m).all():
-        # Branch selection by multiplying with the 0/1 mask: x * 1 + y * 0 == x exactly
-        # for finite x, y, and it is several times faster than np.where on bool masks.
-        fired = spikes.astype(np.float64)
-        resting = 1.0 - fired
-        t = t + b * (m * fired + quiet_m * resting)
-        m = quiet_m * resting
-    else:  # inf * 0 would give NaN: take the literal (slower) path
-        t = np.where(spikes, t + b * m, t + b * quiet_m)
-        m = np.where(spikes, 0.0, quiet_m)
-    t = t + (c - t) * b / 2
-    return m, t, spikes
+    shape = np.broadcast_shapes(*(np.shape(x) for x in (m, t, current, a, b, c)))
+    feed = np.add(m, current, out=scratch('berland.feed', shape))  # m + current
+    spikes = feed >= t
+    quiet = np.logical_not(spikes, out=scratch('berland.quiet', shape, bool))
+    # Branch-free form, exact for finite values (and much faster than np.where, which is
+    # slow on bool masks): with factor = 1 where spike and a elsewhere, feed * factor is the
+    # m that feeds the threshold (m where spike, a * m elsewhere; x * 1 == x), and
+    # feed * factor * quiet is the new memory (0 where spike). Temporaries live in scratch
+    # buffers; the inputs are never written and the results are new arrays.
+    with np.errstate(invalid='ignore'):  # inf * 0: detected below
+        factor = np.multiply(a, quiet, out=scratch('berland.factor', shape))
+        factor += spikes  # a * 0 + 1 == 1, a * 1 + 0 == a
+        feed *= factor
+        new_m = np.multiply(feed, quiet)
+    if not np.isfinite(np.sum(feed) + np.sum(factor)):
+        # inf * 0 would be NaN (or a sum overflowed): redo it literally
+        total = np.add(m, current, out=np.empty(shape))
+        quiet_m = a * total
+        feed = np.where(spikes, total, quiet_m)
+        new_m = np.where(spikes, 0.0, quiet_m)
+    new_t = np.multiply(b, feed)
+    new_t += t  # t + b * m
+    relax = np.subtract(c, new_t, out=feed)
+    relax *= b
+    relax /= 2
+    new_t += relax  # t + (c - t) * b / 2, same operation order
+    return new_m, new_t, spikes
 
 
 class NeuronModel:
-    '''Common interface of the spiking neuron models.
+    """Common interface of the spiking neuron models.
 
     Attributes:
         name: registry name (``snn.neuron_model``).
@@ -74,7 +87,7 @@ class NeuronModel:
 
     ``settings`` is the validated ``neurons.<name>`` section of controllers.yaml.
 
-    '''
+    """
 
     name = ''
     param_names: tuple[str, ...] = ()
@@ -86,11 +99,11 @@ class NeuronModel:
         self.param_init_ranges = {p: tuple(settings['init'][p]) for p in self.param_names}
 
     def initial_state(self, shape) -> State:
-        '''Resting state, one float64 array of ``shape`` per state variable.'''
+        """Resting state, one float64 array of ``shape`` per state variable."""
         raise NotImplementedError
 
     def step(self, state: State, current: np.ndarray, params: Params):
-        '''Advance one control step.
+        """Advance one control step.
 
         Args:
             state: arrays of the shape of ``current`` (not modified).
@@ -100,11 +113,11 @@ class NeuronModel:
         Returns:
             ``(new_state, spikes)``, ``spikes`` a bool array shaped like ``current``.
 
-        '''
+        """
         raise NotImplementedError
 
     def clip_params(self, name: str, values: np.ndarray) -> np.ndarray:
-        '''Map raw genes of parameter ``name`` into its bounds (clip).'''
+        """Map raw genes of parameter ``name`` into its bounds (clip)."""
         low, high = self.param_bounds[name]
         return np.clip(values, low, high)
 
@@ -197,7 +210,7 @@ NEURON_MODELS: dict[str, type[NeuronModel]] = {
 
 
 def make_neuron_model(name: str, settings: Mapping) -> NeuronModel:
-    '''Build the neuron model registered as ``name`` with its ``neurons.<name>`` settings.'''
+    """Build the neuron model registered as ``name`` with its ``neurons.<name>`` settings."""
     try:
         cls = NEURON_MODELS[name]
     except KeyError:

@@ -17,7 +17,7 @@ own state row and observation row, bit for bit, whatever ``P`` and ``E`` (see la
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
@@ -40,16 +40,17 @@ DESCRIPTION_VERSION = 1
 
 @dataclass(frozen=True)
 class PolicyParams:
-    '''Decoded genomes of ``population`` individuals (opaque to callers).'''
+    """Decoded genomes of ``population`` individuals (opaque to callers)."""
 
     arch: str
     genome_size: int
     population: int
     arrays: dict
+    expanded: dict = field(default_factory=dict, compare=False, repr=False)
 
 
 class Policy:
-    '''A controller architecture bound to observation/action sizes and settings.'''
+    """A controller architecture bound to observation/action sizes and settings."""
 
     def __init__(self, arch: str, obs_dim: int, act_dim: int, config: dict):
         if arch not in ARCHITECTURES:
@@ -64,13 +65,14 @@ class Policy:
         self.network = ARCHITECTURES[arch](self.obs_dim, self.act_dim, config)
         self.genome_size = self.network.layout.size
         self.layout: dict[str, slice] = dict(self.network.layout.slices)
+        self._fillers: dict[tuple[int, int], dict[str, np.ndarray]] = {}
 
     def __repr__(self):
         return (f'Policy(arch={self.arch!r}, obs_dim={self.obs_dim}, act_dim={self.act_dim}, '
                 f'genome_size={self.genome_size})')
 
     def description(self) -> dict:
-        '''JSON-serialisable dict that rebuilds this policy (:func:`policy_from_description`).'''
+        """JSON-serialisable dict that rebuilds this policy (:func:`policy_from_description`)."""
         sections = {'common': self.config['common'], self.arch: self.config[self.arch]}
         if self.arch == 'snn':
             model = self.config['snn']['neuron_model']
@@ -86,11 +88,11 @@ class Policy:
         }
 
     def init_genomes(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        '''``(n, genome_size)`` float64 initial genomes (ranges: genome.py, controllers.yaml).'''
+        """``(n, genome_size)`` float64 initial genomes (ranges: genome.py, controllers.yaml)."""
         return self.network.layout.init_genomes(rng, n)
 
     def unpack(self, genomes: np.ndarray) -> PolicyParams:
-        '''Decode ``(P, genome_size)`` genomes (a single ``(genome_size,)`` one gives P = 1).'''
+        """Decode ``(P, genome_size)`` genomes (a single ``(genome_size,)`` one gives P = 1)."""
         genomes = np.asarray(genomes, dtype=np.float64)
         if genomes.ndim == 1:
             genomes = genomes[None, :]
@@ -98,7 +100,7 @@ class Policy:
         return PolicyParams(self.arch, self.genome_size, genomes.shape[0], arrays)
 
     def initial_state(self, population: int, episodes: int) -> dict[str, np.ndarray]:
-        '''Episode-start state: dict of arrays with leading axes ``(P, E)``.'''
+        """Episode-start state: dict of arrays with leading axes ``(P, E)``."""
         return self.network.initial_state(int(population), int(episodes))
 
     def _check_state(self, state: Mapping, population: int, episodes: int):
@@ -113,7 +115,7 @@ class Policy:
                     f'got {np.shape(state[name])}')
 
     def step(self, params: PolicyParams, state: Mapping, obs: np.ndarray):
-        '''One control step: ``obs (P, E, obs_dim)`` -> ``(action (P, E, act_dim), state)``.'''
+        """One control step: ``obs (P, E, obs_dim)`` -> ``(action (P, E, act_dim), state)``."""
         if not isinstance(params, PolicyParams) or params.arch != self.arch \
                 or params.genome_size != self.genome_size:
             raise ValueError("params: expected the result of this policy's unpack()")
@@ -128,18 +130,28 @@ class Policy:
         obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=clip, neginf=-clip), -clip, clip)
         rows = padded_rows(episodes)
         if rows != episodes:  # fixed gemm block size, see layers.py
-            filler = self.network.initial_state(population, rows - episodes)
+            filler = self._filler(population, rows - episodes)
             state = {k: np.concatenate([v, filler[k]], axis=1) for k, v in state.items()}
             obs = np.concatenate(
                 [obs, np.zeros((population, rows - episodes, self.obs_dim))], axis=1)
-        action, new_state = self.network.step(params.arrays, state, obs)
+        arrays = self.network.expand(params.arrays, rows, params.expanded)
+        action, new_state = self.network.step(arrays, state, obs)
         action = np.clip(np.nan_to_num(action[:, :episodes], nan=0.0), -1.0, 1.0)
         if rows != episodes:
             new_state = {k: v[:, :episodes] for k, v in new_state.items()}
         return action, new_state
 
+    def _filler(self, population: int, rows: int) -> dict[str, np.ndarray]:
+        """Initial-state rows used as padding (cached; only ever read)."""
+        key = (population, rows)
+        if key not in self._fillers:
+            if len(self._fillers) > 8:
+                self._fillers.clear()
+            self._fillers[key] = self.network.initial_state(population, rows)
+        return self._fillers[key]
+
     def reset_state(self, state: Mapping, mask: np.ndarray) -> dict[str, np.ndarray]:
-        '''New state with the rows where ``mask (P, E)`` is True back at the initial state.'''
+        """New state with the rows where ``mask (P, E)`` is True back at the initial state."""
         mask = np.asarray(mask, dtype=bool)
         if mask.ndim != 2:
             raise ValueError(f'mask: expected shape (P, E), got {mask.shape}')
@@ -154,15 +166,15 @@ class Policy:
 
 
 def make_policy(arch: str, obs_dim: int, act_dim: int, config: Mapping | None = None) -> Policy:
-    '''Build a policy; ``config`` overrides controllers.yaml (same nested layout as the file).
+    """Build a policy; ``config`` overrides controllers.yaml (same nested layout as the file).
 
     Raises ValueError for an unknown arch, bad sizes or an invalid config (one line).
-    '''
+    """
     return Policy(arch, obs_dim, act_dim, effective_config(config))
 
 
 def policy_from_description(description: Mapping) -> Policy:
-    '''Rebuild the policy a :meth:`Policy.description` came from (ValueError if invalid).'''
+    """Rebuild the policy a :meth:`Policy.description` came from (ValueError if invalid)."""
     if not isinstance(description, Mapping):
         raise ValueError(f'description: expected a mapping, got {type(description).__name__}')
     if description.get('format') != DESCRIPTION_FORMAT:

@@ -20,12 +20,12 @@ from __future__ import annotations
 import numpy as np
 
 from .genome import bias_block, weight_block
-from .layers import linear, preprocessor
+from .layers import linear, preprocessor, tanh_
 from .network import Network
 
 
 def preprocessor_blocks(obs_dim: int, config: dict, prefix: str = 'pre'):
-    '''Gene blocks of the ``in -> 2 in -> in`` preprocessor (thesis 4.1).'''
+    """Gene blocks of the ``in -> 2 in -> in`` preprocessor (thesis 4.1)."""
     scale = config['common']['weight_init_scale']
     bias_std = config['common']['bias_init_std']
     return [
@@ -60,8 +60,8 @@ class RNNNetwork(Network):
     def step(self, params, state, obs):
         pre = preprocessor(obs, params)
         recurrent_in = np.concatenate([pre, state['recurrent'], state['output']], axis=2)
-        recurrent = np.tanh(
+        recurrent = tanh_(
             linear(recurrent_in, params['recurrent.weight'], params['recurrent.bias']))
         output_in = np.concatenate([recurrent, state['output']], axis=2)
-        output = np.tanh(linear(output_in, params['out.weight'], params['out.bias']))
+        output = tanh_(linear(output_in, params['out.weight'], params['out.bias']))
         return output, {'recurrent': recurrent, 'output': output}

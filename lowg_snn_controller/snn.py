@@ -22,7 +22,7 @@ Output decoding ("Function of the output spikes"): L3 spikes of the last
 
 State (leading axes ``(P, E)``): ``l{k}.<neuron state>`` (e.g. ``l1.m``, ``l1.t``),
 ``l2.spikes``, ``l3.spikes`` (bool, previous step), ``l3.train (P, E, N, act_dim)`` bool,
-oldest first. All start at rest (no spikes).
+oldest first, and ``l3.count`` (int64, spikes in the train). All start at rest (no spikes).
 
 Genome blocks, in order: the 4 ``pre.*`` blocks; ``l1.weight (in, in)``;
 ``l1.<param> (in,)`` for each neuron parameter; ``l2.weight (in + c + a, c)`` (rows: from L1 |
@@ -86,6 +86,7 @@ class SNNNetwork(Network):
         shapes['l2.spikes'] = (self.context_size,)
         shapes['l3.spikes'] = (self.act_dim,)
         shapes['l3.train'] = (self.config['snn']['spike_train_length'], self.act_dim)
+        shapes['l3.count'] = (self.act_dim,)
         return shapes
 
     def initial_state(self, population, episodes):
@@ -98,16 +99,8 @@ class SNNNetwork(Network):
         state['l3.train'] = np.zeros(
             (population, episodes, self.config['snn']['spike_train_length'], self.act_dim),
             dtype=bool)
+        state['l3.count'] = np.zeros((population, episodes, self.act_dim), dtype=np.int64)
         return state
-
-    def prepare(self, arrays):
-        params = dict(arrays)
-        for layer in self.layer_sizes:
-            for name in self.neuron.param_names:
-                key = f'{layer}.{name}'
-                params[key] = arrays[key][:, None, :]  # (P, 1, n): broadcasts over episodes
-        params['out.gain'] = arrays['out.gain'][:, None, :]
-        return params
 
     def _spiking_layer(self, layer, current, params, state, new_state):
         neuron_state = {name: state[f'{layer}.{name}'] for name in self.neuron.state_names}
@@ -122,18 +115,20 @@ class SNNNetwork(Network):
         pre = preprocessor(obs, params)
         spikes1 = self._spiking_layer(
             'l1', linear(pre, params['l1.weight']), params, state, new_state)
-        inputs2 = np.concatenate([spikes1, state['l2.spikes'], state['l3.spikes']], axis=2)
+        inputs2 = np.concatenate(
+            [spikes1, state['l2.spikes'], state['l3.spikes']], axis=2, dtype=np.float64)
         spikes2 = self._spiking_layer(
-            'l2', linear(inputs2.astype(np.float64), params['l2.weight']), params, state,
-            new_state)
-        inputs3 = np.concatenate([spikes2, state['l3.spikes']], axis=2)
+            'l2', linear(inputs2, params['l2.weight']), params, state, new_state)
+        inputs3 = np.concatenate([spikes2, state['l3.spikes']], axis=2, dtype=np.float64)
         spikes3 = self._spiking_layer(
-            'l3', linear(inputs3.astype(np.float64), params['l3.weight']), params, state,
-            new_state)
-        train = np.concatenate([state['l3.train'][:, :, 1:], spikes3[:, :, None, :]], axis=2)
-        frequency = np.count_nonzero(train, axis=2) / train.shape[2]
-        action = np.sin(params['out.gain'] * frequency)
+            'l3', linear(inputs3, params['l3.weight']), params, state, new_state)
+        # spike train of the last N steps (oldest first) and its running spike count
+        train = state['l3.train']
+        count = state['l3.count'] + spikes3
+        count -= train[:, :, 0]
+        new_state['l3.train'] = np.concatenate([train[:, :, 1:], spikes3[:, :, None, :]], axis=2)
+        new_state['l3.count'] = count
         new_state['l2.spikes'] = spikes2
         new_state['l3.spikes'] = spikes3
-        new_state['l3.train'] = train
+        action = np.sin(params['out.gain'] * (count / train.shape[2]))
         return action, new_state
