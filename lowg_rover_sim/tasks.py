@@ -88,6 +88,10 @@ class Task:
         """Return (qpos, qvel) of a new episode drawn from ``rng``."""
         raise NotImplementedError
 
+    def x_position(self, buf: StepBuffers) -> np.ndarray:
+        """(N,) the forward position whose rate is rewarded (m)."""
+        return buf.qpos[:, 0].copy()
+
     def observe(self, buf: StepBuffers, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
         raise NotImplementedError
 
@@ -167,7 +171,7 @@ class RoverTask(Task):
 
     def reward(self, buf, x_before, actions):
         world, i = self.world, self.index
-        x_velocity = (buf.main_xpos[:, 0] - x_before) / self.dt_s
+        x_velocity = (self.x_position(buf) - x_before) / self.dt_s
         force = buf.sensor_max[:, i.limb_touch]
         excess = np.maximum(force - world.impact_threshold_n, 0.0).sum(axis=1)
         touched = (buf.sensor_max[:, i.body_touch] > 0) | (buf.sensor_max[:, i.wheel_touch] > 0)
@@ -230,8 +234,12 @@ class GymnasiumTask(Task):
         contact = np.clip(buf.cfrc_ext[rows][:, 1:], -1.0, 1.0).reshape(qpos.shape[0], -1)
         return np.concatenate([qpos[:, 2:], qvel, contact], axis=1)
 
+    def x_position(self, buf):
+        """Ant: the torso's ``xpos`` (as Gymnasium); Swimmer, HalfCheetah: ``qpos[0]``."""
+        return (buf.main_xpos[:, 0] if self.name == 'ant' else buf.qpos[:, 0]).copy()
+
     def reward(self, buf, x_before, actions):
-        x_velocity = (buf.main_xpos[:, 0] - x_before) / self.dt_s
+        x_velocity = (self.x_position(buf) - x_before) / self.dt_s
         n = actions.shape[0]
         if self.name in ('swimmer', 'halfcheetah'):
             weight = 1e-4 if self.name == 'swimmer' else 0.1

@@ -248,7 +248,7 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         finite = np.isfinite(efforts).all(axis=1) & np.isfinite(actions).all(axis=1)
         live = ~self._done & ~resetting
         stepping = live & finite
-        x_before = self._buf.main_xpos[:, 0].copy()
+        x_before = self.task.x_position(self._buf)
         self._ctrl[stepping] = efforts[stepping]
         self._run_physics(stepping)
         self._steps[stepping] += 1
@@ -276,11 +276,33 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         self._done |= ended
         if self.autoreset:
             self._pending_reset = ended.copy()
-        info.update(x_velocity=np.where(counted, (self._buf.main_xpos[:, 0] - x_before)
+        info.update(x_velocity=np.where(counted, (self.task.x_position(self._buf) - x_before)
                                         / self.task.dt_s, 0.0),
                     failure=failure, active=live | resetting,
                     episode_step=self._steps.copy())
         return obs, reward, terminated, truncated, info
+
+    def set_state(self, index: int, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        """Put environment ``index`` in state (qpos, qvel), as Gymnasium's ``set_state``
+        does (then ``mj_forward``); returns its observation. The episode clock restarts."""
+        m, b = self.model, self._buf
+        d = self._scratch if self._use_rollout else self._datas[index]
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = qpos
+        d.qvel[:] = qvel
+        mujoco.mj_forward(m, d)
+        b.qpos[index], b.qvel[index], b.sensordata[index] = d.qpos, d.qvel, d.sensordata
+        b.main_xpos[index] = d.qpos[:3] if self._use_rollout else d.xpos[self.task.main_body]
+        b.time_s[index] = d.time
+        if b.cfrc_ext is not None:
+            b.cfrc_ext[index] = d.cfrc_ext
+        if self._use_rollout:
+            mujoco.mj_getState(m, d, self._state[index], FULL_PHYSICS)
+            b.sensor_max[index] = d.sensordata
+        self._steps[index] = 0
+        self._done[index] = False
+        self._pending_reset[index] = False
+        return self.task.observe(b, slice(index, index + 1))[0]
 
     @property
     def buffers(self) -> StepBuffers:
