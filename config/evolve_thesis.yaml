@@ -1,0 +1,15 @@
+# The thesis protocol for the low-g worlds (4.4, 4.5): population 100, each new
+# individual's fitness the mean of 15 episodes, the whole population re-tested on 30
+# every 100 generations (an epoch), 500 generations, the best finally tested on 100.
+task: moon
+arch: snn
+algo: de
+generations: 500
+population: 100
+episodes: 15
+epoch: 100
+retest_episodes: 30
+final_episodes: 100
+early_stop: true
+seed: 0
+hyper: {}        # the algorithm's defaults: thesis 4.3 (DE F 0.1, Cr 0.9, 5 couples, base best)

@@ -1,0 +1,74 @@
+"""``lowg-evolve`` / ``ros2 run lowg_evolution evolve``: evolve a controller.
+
+Headless and batched by default; ``--graph`` evaluates every individual through the ROS 2
+sim and controller nodes instead. Settings come from a YAML preset (``--config``,
+e.g. ``config/evolve_thesis.yaml`` or ``config/evolve_quick.yaml``) and then the flags.
+"""
+import argparse
+from pathlib import Path
+import sys
+
+from lowg_evolution.evolution import Evolution
+from lowg_evolution.run_config import ALGOS, ARCHS, load_run_config
+from lowg_rover_sim.cli import cli_errors, ros_args_stripped
+from lowg_rover_sim.tasks import TASKS
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='lowg-evolve', description=__doc__.split('\n\n')[0])
+    p.add_argument('--config', type=Path, help='YAML preset of run settings')
+    p.add_argument('--task', choices=TASKS)
+    p.add_argument('--arch', choices=ARCHS)
+    p.add_argument('--algo', choices=ALGOS)
+    p.add_argument('--generations', type=int)
+    p.add_argument('--population', type=int)
+    p.add_argument('--episodes', type=int, help='episodes per new individual (thesis: 15)')
+    p.add_argument('--epoch', type=int, help='generations between re-tests (thesis: 100)')
+    p.add_argument('--seed', type=int)
+    p.add_argument('--threads', type=int, help='physics threads (default: all cores)')
+    p.add_argument('--steps', type=int, help="episode length cap (default: the task's)")
+    p.add_argument('--out', type=Path, default=Path('runs/latest'), help='run directory')
+    p.add_argument('--resume', action='store_true', help='continue the run in --out')
+    p.add_argument('--force', action='store_true', help='overwrite the run in --out')
+    p.add_argument('--graph', action='store_true',
+                   help='evaluate through the ROS 2 nodes (needs rclpy)')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    return p
+
+
+def graph_factory(task, policy, cfg):
+    try:
+        from lowg_evolution.graph_evaluator import GraphEvaluator
+    except ImportError as error:
+        raise ValueError(f'--graph needs ROS 2 (rclpy): {error}') from None
+    return GraphEvaluator(task, policy, reset_noise_scale=cfg.reset_noise_scale, steps=cfg.steps)
+
+
+@cli_errors
+def main(argv=None) -> int:
+    args = build_parser().parse_args(ros_args_stripped(argv))
+    if args.resume and args.force:
+        raise ValueError('--resume and --force exclude each other')
+    config = load_run_config(args.config, task=args.task, arch=args.arch, algo=args.algo,
+                             generations=args.generations, population=args.population,
+                             episodes=args.episodes, epoch=args.epoch, seed=args.seed,
+                             threads=args.threads, steps=args.steps)
+    evolution = Evolution(config, args.out, resume=args.resume, force=args.force,
+                          evaluator_factory=graph_factory if args.graph else None)
+    try:
+        result = evolution.run(progress=not args.no_progress)
+    except KeyboardInterrupt:
+        print(f'\nstopped; the last finished generation is checkpointed in {args.out}. '
+              f'Continue with: lowg-evolve --out {args.out} --resume', file=sys.stderr)
+        return 130
+    final = result.final
+    print(f'{result.generations_done} generations; best fitness {result.best_fitness:.2f}'
+          + (' (stopped early: an epoch did not improve)' if result.stopped_early else ''))
+    print(f'final test on {final["episodes"]} episodes: median {final["median"]:.2f}, '
+          f'mean {final["mean"]:.2f}, std {final["std"]:.2f}')
+    print(f'run directory: {result.out_dir} (best.npz, history.csv, fitness.png, final.json)')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
