@@ -1,0 +1,137 @@
+"""The evolution node: drives episodes on the ROS graph (thin; no optimizer in here).
+
+:class:`EvolutionClient` is an rclpy node in a context of its own (no signal handlers:
+Ctrl-C stays a KeyboardInterrupt of the calling program) that, through standard
+interfaces only:
+
+- swaps the controller's genome: ``/lowg_controller/set_parameters``
+  (rcl_interfaces/SetParameters, ``genome_path``); a refusal raises ValueError with the
+  controller's reason;
+- sets the sim's ``episode_seed`` (``/lowg_sim/set_parameters``) and calls
+  ``/lowg_sim/reset`` (std_srvs/Trigger, reply ``episode <id> seed <seed>``);
+- waits for that episode's ``/lowg_sim/episode_result`` ``[return, length, failure,
+  episode_seed, episode_id]``.
+
+Every wait is bounded by ``timeout_s``: a silent controller (lockstep waits for a command
+each step) or a missing node ends in TimeoutError naming what did not answer.
+"""
+import time
+
+import numpy as np
+
+SIM = 'lowg_sim'
+CONTROLLER = 'lowg_controller'
+
+
+class EvolutionClient:
+    """Episodes on a running sim + controller graph (see the module docstring)."""
+
+    def __init__(self, *, timeout_s: float = 10.0, node_name: str = 'lowg_evolution',
+                 describe=None):
+        from rcl_interfaces.srv import SetParameters
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
+        from std_msgs.msg import Float64MultiArray
+        from std_srvs.srv import Trigger
+
+        from lowg_rover_sim.cli import default_loopback
+
+        default_loopback()
+        self.timeout_s = float(timeout_s)
+        self._describe = describe or (lambda: '')
+        self._context = rclpy.Context()
+        rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = Node(node_name, context=self._context)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self.node)
+        self._set_sim = self.node.create_client(SetParameters, f'/{SIM}/set_parameters')
+        self._set_controller = self.node.create_client(SetParameters,
+                                                       f'/{CONTROLLER}/set_parameters')
+        self._reset = self.node.create_client(Trigger, f'/{SIM}/reset')
+        self._Trigger = Trigger
+        self._SetParameters = SetParameters
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._results = {}
+        self.node.create_subscription(Float64MultiArray, f'/{SIM}/episode_result',
+                                      self._on_result, qos)
+
+    def _on_result(self, msg):
+        data = list(msg.data)
+        if len(data) == 5:
+            self._results[int(data[4])] = data
+
+    def _fail(self, what: str):
+        state = self._describe()
+        raise TimeoutError(f'{what} within {self.timeout_s:g} s' +
+                           (f'; graph:\n{state}' if state else ''))
+
+    def wait_for_graph(self, timeout_s: float | None = None, alive=lambda: True) -> None:
+        """Wait until the sim and controller services answer (their nodes are up)."""
+        deadline = time.monotonic() + (timeout_s or self.timeout_s)
+        for client, name in ((self._set_sim, SIM), (self._reset, SIM),
+                             (self._set_controller, CONTROLLER)):
+            while not client.service_is_ready():
+                if time.monotonic() > deadline:
+                    self._fail(f'node /{name} did not come up')
+                if not alive():
+                    raise RuntimeError(f'a node of the graph exited:\n{self._describe()}')
+                self._executor.spin_once(timeout_sec=0.05)
+
+    def _call(self, client, request, what: str):
+        future = client.call_async(request)
+        self._executor.spin_until_future_complete(future, timeout_sec=self.timeout_s)
+        if not future.done():
+            client.remove_pending_request(future)
+            self._fail(f'no answer from {what}')
+        return future.result()
+
+    def _set_parameter(self, client, node: str, name: str, value):
+        from rclpy.parameter import Parameter
+
+        request = self._SetParameters.Request()
+        request.parameters = [Parameter(name, value=value).to_parameter_msg()]
+        response = self._call(client, request, f'/{node}/set_parameters ({name})')
+        result = response.results[0]
+        if not result.successful:
+            raise ValueError(f'/{node} refused {name}={value!r}: {result.reason}')
+
+    def swap_genome(self, path) -> None:
+        """Hand the controller a genome file; ValueError with its reason if refused."""
+        self._set_parameter(self._set_controller, CONTROLLER, 'genome_path', str(path))
+
+    def run_episode(self, seed: int) -> tuple[float, int, bool]:
+        """Reset the sim with ``seed``, wait for the episode's (return, length, failure)."""
+        self._set_parameter(self._set_sim, SIM, 'episode_seed', int(seed))
+        response = self._call(self._reset, self._Trigger.Request(), f'/{SIM}/reset')
+        if not response.success:
+            raise RuntimeError(f'/{SIM}/reset failed: {response.message}')
+        episode = int(response.message.split()[1])
+        deadline = time.monotonic() + self.timeout_s
+        while episode not in self._results:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                self._fail(f'no result for episode {episode} (seed {seed}) from /{SIM}: the '
+                           'controller sent no commands (lockstep waits for one per step)')
+            self._executor.spin_once(timeout_sec=min(left, 0.5))
+        data = self._results.pop(episode)
+        for old in [k for k in self._results if k < episode]:
+            del self._results[old]
+        return float(data[0]), int(data[1]), bool(data[2])
+
+    def run_episodes(self, seeds) -> np.ndarray:
+        """(E, 3) [return, length, failure] for each seed."""
+        return np.array([self.run_episode(int(s)) for s in np.ravel(seeds)], dtype=np.float64)
+
+    def close(self) -> None:
+        import rclpy
+
+        if self._context is None:
+            return
+        self._executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self._context)
+        self._context = None

@@ -1,0 +1,170 @@
+"""The ROS graph without ``launch``: the nodes as supervised subprocesses.
+
+``python -m lowg_rover_sim.graph --task moon --genome best.npz [--mode realtime]`` starts
+the sim and the controller node, each its own process (``sys.executable -m ...``, the
+environment inherited: ``ROS_DOMAIN_ID``, and ``ROS_AUTOMATIC_DISCOVERY_RANGE`` defaulted
+to ``LOCALHOST``). SIGINT/SIGTERM stop them all (SIGINT first, then SIGTERM, then
+SIGKILL); when one exits on its own the others are stopped and its exit status is
+returned. The evolution node is ``lowg-evolve --graph``, which builds its own graph with
+:class:`Graph` through ``lowg_evolution.graph_evaluator.GraphEvaluator``. ROS 2 users
+have the same graph in ``launch/rover_graph.launch.py``.
+"""
+import argparse
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+
+def sim_command(task: str, mode: str = 'lockstep', *, seed: int | None = None,
+                max_steps: int | None = None, reset_noise_scale: float | None = None,
+                real_time_factor: float | None = None) -> list[str]:
+    """The command line that starts the sim node in a new Python process."""
+    argv = [sys.executable, '-m', 'lowg_rover_sim.sim_node', '--task', task, '--mode', mode]
+    for flag, value in (('--seed', seed), ('--max-steps', max_steps),
+                        ('--reset-noise-scale', reset_noise_scale),
+                        ('--real-time-factor', real_time_factor)):
+        if value is not None:
+            argv += [flag, repr(value)]
+    return argv
+
+
+def controller_command(genome: str | os.PathLike) -> list[str]:
+    """The command line that starts the controller node with ``genome``."""
+    return [sys.executable, '-m', 'lowg_snn_controller.controller_node', '--genome',
+            str(genome)]
+
+
+class Graph:
+    """Named node processes, started together and stopped together.
+
+    ``log_dir``: each process's stdout and stderr go to ``<log_dir>/<name>.log``
+    (None: inherited). ``env``: their environment (default: this one, with
+    ``ROS_AUTOMATIC_DISCOVERY_RANGE`` defaulted to ``LOCALHOST``).
+    """
+
+    def __init__(self, commands: dict[str, list[str]], *, log_dir=None, env=None):
+        self.commands = dict(commands)
+        self.log_dir = None if log_dir is None else Path(log_dir)
+        self.env = dict(os.environ if env is None else env)
+        self.env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        self.processes: dict[str, subprocess.Popen] = {}
+        self._logs = {}
+
+    def start(self) -> 'Graph':
+        for name, argv in self.commands.items():
+            out = None
+            if self.log_dir is not None:
+                self.log_dir.mkdir(parents=True, exist_ok=True)
+                out = open(self.log_dir / f'{name}.log', 'wb')  # noqa: SIM115 - closed in stop
+                self._logs[name] = out
+            self.processes[name] = subprocess.Popen(
+                argv, env=self.env, stdout=out, stderr=subprocess.STDOUT if out else None,
+                stdin=subprocess.DEVNULL)
+        return self
+
+    def exited(self) -> dict[str, int]:
+        """The processes that have ended: name -> exit status."""
+        return {name: p.returncode for name, p in self.processes.items()
+                if p.poll() is not None}
+
+    def log_tail(self, name: str, lines: int = 15) -> str:
+        if self.log_dir is None:
+            return ''
+        path = self.log_dir / f'{name}.log'
+        if not path.is_file():
+            return ''
+        return '\n'.join(path.read_text(errors='replace').splitlines()[-lines:])
+
+    def describe(self) -> str:
+        """One line per process: running or its exit status, with its log's last lines."""
+        parts = []
+        for name, process in self.processes.items():
+            state = 'running' if process.poll() is None else f'exited {process.returncode}'
+            tail = self.log_tail(name, 5)
+            parts.append(f'{name} ({state})' + (f':\n{tail}' if tail else ''))
+        return '\n'.join(parts)
+
+    def stop(self, timeout_s: float = 10.0) -> dict[str, int]:
+        """Stop every process (SIGINT, then SIGTERM, then SIGKILL); name -> exit status."""
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            alive = [p for p in self.processes.values() if p.poll() is None]
+            if not alive:
+                break
+            for process in alive:
+                if sig == signal.SIGINT and process.pid and _is_stopped(process.pid):
+                    os.kill(process.pid, signal.SIGCONT)
+                process.send_signal(sig)
+            deadline = time.monotonic() + timeout_s
+            for process in alive:
+                try:
+                    process.wait(max(0.01, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+        for out in self._logs.values():
+            out.close()
+        self._logs.clear()
+        return {name: p.returncode for name, p in self.processes.items()}
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()
+
+
+def _is_stopped(pid: int) -> bool:
+    try:
+        return Path(f'/proc/{pid}/stat').read_text().split()[2] == 'T'
+    except (OSError, IndexError):
+        return False
+
+
+def main(argv=None) -> int:
+    from lowg_rover_sim.cli import cli_errors
+    from lowg_rover_sim.sim_node import MODES, ROVER_TASKS
+
+    @cli_errors
+    def _main():
+        parser = argparse.ArgumentParser(
+            prog='lowg-graph', description='Start the sim and controller nodes as '
+            'supervised processes (the ROS graph without launch).')
+        parser.add_argument('--task', default='moon', choices=ROVER_TASKS)
+        parser.add_argument('--genome', required=True, help='genome file (.npz)')
+        parser.add_argument('--mode', default='realtime', choices=MODES)
+        parser.add_argument('--seed', type=int, default=None)
+        parser.add_argument('--real-time-factor', type=float, default=None)
+        args = parser.parse_args(argv)
+        if not Path(args.genome).is_file():
+            raise FileNotFoundError(f'{args.genome}: no such genome file')
+        graph = Graph({'sim': sim_command(args.task, args.mode, seed=args.seed,
+                                          real_time_factor=args.real_time_factor),
+                       'controller': controller_command(args.genome)})
+        stopping = []
+
+        def on_signal(signum, frame):
+            stopping.append(signum)
+
+        signal.signal(signal.SIGINT, on_signal)
+        signal.signal(signal.SIGTERM, on_signal)
+        graph.start()
+        try:
+            while not stopping and not graph.exited():
+                time.sleep(0.1)
+        finally:
+            ended = graph.exited()
+            graph.stop()
+        if stopping:
+            return 0
+        name, code = next(iter(ended.items()))
+        print(f'lowg-graph: {name} exited with status {code}; stopped the others',
+              file=sys.stderr)
+        return code
+
+    return _main()
+
+
+if __name__ == '__main__':
+    sys.exit(main())

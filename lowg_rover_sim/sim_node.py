@@ -1,0 +1,471 @@
+"""The simulation node: one rover (``make_vec(task, 1)``) on the ROS 2 graph.
+
+``ros2 run lowg_rover_sim sim --task moon`` / ``lowg-sim --task moon [--mode realtime]``.
+
+Publishes (per control step, reliable, depth 10; stamps are sim time):
+``/joint_states`` (sensor_msgs/JointState, ``ACTUATED_JOINTS`` order, effort = the command
+applied), ``/imu`` (sensor_msgs/Imu, frame ``base_link``), ``/clock``
+(rosgraph_msgs/Clock), ``/odom`` (nav_msgs/Odometry, ``odom`` -> ``base_link``) and
+``/tf`` where ``tf2_msgs`` imports (a ROS install). Once, transient local:
+``/robot_description`` (std_msgs/String, the URDF). At each episode end:
+``~/episode_result`` (std_msgs/Float64MultiArray ``[return, length, failure (0/1),
+episode_seed, episode_id]``, the same numbers ``BatchEvaluator`` gives; reliable,
+transient local, depth 10, so a late subscriber still gets the last ones).
+
+Subscribes ``/effort_controller/commands`` (std_msgs/Float64MultiArray, 13 efforts in N m
+in ``ACTUATED_JOINTS`` order). As ros2_controllers' forward command controller does, a
+command of the wrong length or with non-finite values is dropped, counted
+(``dropped_commands``) and warned about (throttled); no message crashes the node.
+
+Services (std_srvs): ``~/reset`` (Trigger: a new episode from the ``episode_seed``
+parameter; the reply's message is ``episode <id> seed <seed>``), ``~/pause`` (SetBool:
+true pauses, false resumes), ``~/step`` (Trigger, while paused: allow ``step_count``
+more control steps; in lockstep each of them still waits for its command).
+
+Modes (``mode``, fixed at start):
+- ``lockstep`` (default): the sim publishes an observation (joint states + IMU of one
+  instant), waits for exactly one command, steps with it and publishes the next one; an
+  ended episode waits for ``~/reset``. Nothing is published to nobody: the first
+  observation waits until /joint_states and /imu have a subscriber. Commands that arrive
+  when none is awaited are ignored (counted in ``ignored_commands``).
+- ``realtime``: a timer steps at ``real_time_factor`` x real time with the last command;
+  after ``command_timeout_s`` without a command the watchdog applies zero efforts (as
+  ros2_control's command timeouts do). An ended episode is reset at once (same seed
+  parameter). The sim time on /clock goes back to 0 at each reset: the controller uses
+  this to start its own episode.
+"""
+import argparse
+import array
+import sys
+
+import numpy as np
+
+ROVER_TASKS = ('mars', 'moon', 'ceres', 'earth', 'ceres_low_movement_cost')
+MODES = ('lockstep', 'realtime')
+RESULT_LABEL = 'return|length|failure|episode_seed|episode_id'
+NODE_NAME = 'lowg_sim'
+
+
+def _time_msg(seconds: float):
+    from builtin_interfaces.msg import Time
+
+    nanoseconds = int(round(seconds * 1e9))
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def _doubles(values) -> array.array:
+    out = array.array('d')
+    out.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return out
+
+
+def check_command(data, size: int) -> str | None:
+    """Why a command cannot be applied (None if it can): wrong length or non-finite."""
+    values = np.asarray(data, dtype=np.float64)
+    if values.shape != (size,):
+        return f'{values.size} values, expected {size} (one per actuated joint)'
+    if not np.isfinite(values).all():
+        return 'non-finite values (NaN/inf)'
+    return None
+
+
+def _make_node_class():
+    from nav_msgs.msg import Odometry
+    from rcl_interfaces.msg import (
+        FloatingPointRange,
+        IntegerRange,
+        ParameterDescriptor,
+        SetParametersResult,
+    )
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Imu, JointState
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+    from std_srvs.srv import SetBool, Trigger
+
+    from lowg_rover_sim.resources import resource_path
+    from lowg_rover_sim.telemetry import telemetry_from_env
+    from lowg_rover_sim.vec_env import make_vec
+
+    try:
+        from geometry_msgs.msg import TransformStamped
+        from tf2_msgs.msg import TFMessage
+    except ImportError:  # no tf2_msgs outside a ROS install: no live /tf
+        TFMessage = None
+
+    class SimNode(Node):
+        """The sim node (see the module docstring)."""
+
+        def __init__(self, task: str = 'moon', mode: str = 'lockstep', **defaults):
+            super().__init__(NODE_NAME)
+            self._defaults = defaults
+            self._declare('task', task, 'rover task (world), fixed at start: '
+                          + ', '.join(ROVER_TASKS), read_only=True)
+            self._declare('mode', mode, 'lockstep (each step waits for its command) or '
+                          'realtime (timer, last command held, watchdog), fixed at start',
+                          read_only=True)
+            self._declare('reset_noise_scale', -1.0, 'initial-state noise scale; negative: '
+                          "the task's default; fixed at start", read_only=True)
+            self._declare('episode_seed', 0, 'seed of the episode ~/reset starts (>= 0)',
+                          integer_range=(0, 2**62))
+            self._declare('max_steps', 0, "episode length cap in control steps; 0: the task's",
+                          integer_range=(0, 10**9))
+            self._declare('step_count', 1, 'control steps one ~/step call allows while paused',
+                          integer_range=(1, 10**6))
+            self._declare('real_time_factor', 1.0, 'realtime mode: sim speed / wall speed',
+                          float_range=(0.01, 100.0))
+            self._declare('command_timeout_s', 0.5, 'realtime mode: zero efforts after this '
+                          'long without a command', float_range=(0.001, 3600.0))
+            self._declare('publish_odom', True, 'publish /odom (and /tf where available)')
+            task = self.get_parameter('task').value
+            mode = self.get_parameter('mode').value
+            if task not in ROVER_TASKS:
+                raise ValueError(f'task {task!r} is not a rover task; valid: '
+                                 f'{", ".join(ROVER_TASKS)}')
+            if mode not in MODES:
+                raise ValueError(f'mode {mode!r}: expected lockstep or realtime')
+            noise = self.get_parameter('reset_noise_scale').value
+            self.env = make_vec(task, 1, num_threads=1, autoreset=False,
+                                reset_noise_scale=None if noise < 0 else noise)
+            self.task = self.env.task
+            self.mode = mode
+            self.add_on_set_parameters_callback(self._check_parameters)
+
+            qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+            latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self._joint_pub = self.create_publisher(JointState, '/joint_states', qos)
+            self._imu_pub = self.create_publisher(Imu, '/imu', qos)
+            self._clock_pub = self.create_publisher(Clock, '/clock', qos)
+            self._odom_pub = self.create_publisher(Odometry, '/odom', qos)
+            self._tf_pub = (self.create_publisher(TFMessage, '/tf', qos)
+                            if TFMessage is not None else None)
+            results = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self._result_pub = self.create_publisher(Float64MultiArray, '~/episode_result',
+                                                     results)
+            description = self.create_publisher(String, '/robot_description', latched)
+            description.publish(String(data=resource_path('urdf', 'rover.urdf').read_text()))
+            self._description_pub = description
+            self.create_subscription(Float64MultiArray, '/effort_controller/commands',
+                                     self._on_command, qos)
+            self.create_service(Trigger, '~/reset', self._on_reset)
+            self.create_service(SetBool, '~/pause', self._on_pause)
+            self.create_service(Trigger, '~/step', self._on_step)
+
+            self._result_dim = [MultiArrayDimension(label=RESULT_LABEL, size=5, stride=5)]
+            self._msgs = (JointState, Imu, Clock, Odometry, Float64MultiArray)
+            self._transform = TransformStamped if TFMessage is not None else None
+            self._tf_message = TFMessage
+            self.dropped_commands = 0
+            self.ignored_commands = 0
+            self.episode_id = 0
+            self.paused = False
+            self._step_budget = 0       # steps allowed while paused (~/step)
+            self._pending = None        # lockstep: a command held while paused
+            self._awaiting = False      # lockstep: an observation awaits its command
+            self._deferred = False      # lockstep: the observation waits for subscribers
+            self._running = False       # an episode is in progress
+            self._efforts = np.zeros(self.task.act_dim)
+            self._last_command_ns = None
+            self._watchdog_tripped = False
+            self._timer = None
+            self._start_episode()
+            if mode == 'lockstep':
+                self.create_timer(0.05, self._retry_deferred)
+            else:
+                self._make_timer()
+            self.get_logger().info(
+                f'{task} sim ready ({mode}, dt {self.task.dt_s:g} s, '
+                f'{self.task.act_dim} joints)')
+
+        # -- parameters ----------------------------------------------------------------
+        def _declare(self, name, default, text, *, read_only=False, integer_range=None,
+                     float_range=None):
+            descriptor = ParameterDescriptor(description=text, read_only=read_only)
+            if integer_range is not None:
+                descriptor.integer_range = [IntegerRange(
+                    from_value=integer_range[0], to_value=integer_range[1], step=1)]
+            if float_range is not None:
+                descriptor.floating_point_range = [FloatingPointRange(
+                    from_value=float_range[0], to_value=float_range[1], step=0.0)]
+            self.declare_parameter(name, self._defaults.get(name, default), descriptor)
+
+        def _check_parameters(self, parameters):
+            for parameter in parameters:
+                if parameter.name == 'real_time_factor' and self._timer is not None:
+                    self._make_timer(float(parameter.value))
+            return SetParametersResult(successful=True)
+
+        def _make_timer(self, factor: float | None = None):
+            if self._timer is not None:
+                self.destroy_timer(self._timer)
+            factor = factor or self.get_parameter('real_time_factor').value
+            self._timer = self.create_timer(self.task.dt_s / factor, self._on_timer)
+
+        # -- episodes ------------------------------------------------------------------
+        def _start_episode(self):
+            seed = int(self.get_parameter('episode_seed').value)
+            self.env.reset(seed=[seed])
+            self.episode_id += 1
+            self._seed = seed
+            self._return = 0.0
+            self._length = 0
+            self._failure = False
+            self._steps = 0
+            self._running = True
+            self._pending = None
+            self._efforts = np.zeros(self.task.act_dim)
+            if self.mode == 'lockstep':
+                self._offer_observation()
+            else:
+                self._publish_state()
+
+        def _offer_observation(self):
+            """Lockstep: publish the observation now, or once somebody listens."""
+            if self._joint_pub.get_subscription_count() and \
+                    self._imu_pub.get_subscription_count():
+                self._deferred = False
+                self._awaiting = True
+                self._publish_state()
+            else:
+                self._deferred = True
+                self._awaiting = False
+
+        def _retry_deferred(self):
+            if self._deferred and self._running:
+                self._offer_observation()
+
+        def _apply(self, efforts: np.ndarray):
+            """One control step with ``efforts`` (N m); ends the episode when it is over."""
+            self._efforts = efforts
+            _, reward, _, _, info = self.env.step_efforts(efforts[None, :])
+            self._return += float(reward[0])
+            self._length += int(info['active'][0])
+            self._failure |= bool(info['failure'][0])
+            self._steps += 1
+            cap = self.get_parameter('max_steps').value or self.task.max_episode_steps
+            if self.env.episode_done[0] or self._steps >= cap:
+                self._running = False
+                self._awaiting = False
+                self._publish_state()
+                self._publish_result()
+                return False
+            return True
+
+        def _publish_result(self):
+            msg = self._msgs[4]()
+            msg.layout.dim = self._result_dim
+            msg.data = [self._return, float(self._length), float(self._failure),
+                        float(self._seed), float(self.episode_id)]
+            self._result_pub.publish(msg)
+            self.get_logger().debug(f'episode {self.episode_id} ended: return '
+                                    f'{self._return:.6g}, {self._length} steps')
+
+        def _publish_state(self):
+            JointState, Imu, Clock, Odometry, _ = self._msgs
+            t = telemetry_from_env(self.env, 0, self._efforts)
+            stamp = _time_msg(t.time_s)
+            joints = JointState()
+            joints.header.stamp = stamp
+            joints.name = list(t.joint_names)
+            joints.position = _doubles(t.joint_position)
+            joints.velocity = _doubles(t.joint_velocity)
+            joints.effort = _doubles(t.joint_effort)
+            imu = Imu()
+            imu.header.stamp = stamp
+            imu.header.frame_id = 'base_link'
+            o = imu.orientation
+            o.x, o.y, o.z, o.w = (float(v) for v in t.imu_orientation_xyzw)
+            g = imu.angular_velocity
+            g.x, g.y, g.z = (float(v) for v in t.imu_angular_velocity)
+            a = imu.linear_acceleration
+            a.x, a.y, a.z = (float(v) for v in t.imu_linear_acceleration)
+            self._joint_pub.publish(joints)
+            self._imu_pub.publish(imu)
+            self._clock_pub.publish(Clock(clock=stamp))
+            if not self.get_parameter('publish_odom').value:
+                return
+            odom = Odometry()
+            odom.header.stamp = stamp
+            odom.header.frame_id = 'odom'
+            odom.child_frame_id = 'base_link'
+            p, q = odom.pose.pose.position, odom.pose.pose.orientation
+            p.x, p.y, p.z = (float(v) for v in t.body_position)
+            q.x, q.y, q.z, q.w = (float(v) for v in t.body_orientation_xyzw)
+            v, w = odom.twist.twist.linear, odom.twist.twist.angular
+            v.x, v.y, v.z = (float(x) for x in t.body_linear_velocity)
+            w.x, w.y, w.z = (float(x) for x in t.body_angular_velocity)
+            self._odom_pub.publish(odom)
+            if self._tf_pub is not None:
+                tf = self._transform()
+                tf.header = odom.header
+                tf.child_frame_id = 'base_link'
+                tf.transform.translation.x = p.x
+                tf.transform.translation.y = p.y
+                tf.transform.translation.z = p.z
+                tf.transform.rotation = q
+                self._tf_pub.publish(self._tf_message(transforms=[tf]))
+
+        # -- commands ------------------------------------------------------------------
+        def _on_command(self, msg):
+            try:
+                data = np.array(msg.data, dtype=np.float64)
+                problem = check_command(data, self.task.act_dim)
+            except Exception as error:  # noqa: BLE001 - no message may crash the sim
+                problem = f'unreadable ({error})'
+            if problem is not None:
+                self.dropped_commands += 1
+                self.get_logger().warn(
+                    f'dropped a command on /effort_controller/commands: {problem} '
+                    f'({self.dropped_commands} dropped so far)', throttle_duration_sec=1.0)
+                return
+            if self.mode == 'realtime':
+                self._efforts = data
+                self._last_command_ns = self.get_clock().now().nanoseconds
+                if self._watchdog_tripped:
+                    self._watchdog_tripped = False
+                    self.get_logger().info('commands are back')
+                return
+            if not self._awaiting:
+                self.ignored_commands += 1
+                self.get_logger().debug('command ignored: no observation awaits one')
+                return
+            if self.paused and self._step_budget == 0:
+                self._pending = data
+                return
+            self._lockstep_step(data)
+
+        def _lockstep_step(self, efforts):
+            self._awaiting = False
+            if self.paused:
+                self._step_budget -= 1
+            if self._apply(efforts):
+                self._awaiting = True
+                self._publish_state()
+
+        def _on_timer(self):
+            if self.paused and self._step_budget == 0:
+                return
+            if not self._running:
+                self._start_episode()
+                return
+            if self.paused:
+                self._step_budget -= 1
+            now = self.get_clock().now().nanoseconds
+            timeout = self.get_parameter('command_timeout_s').value
+            if self._last_command_ns is None or now - self._last_command_ns > timeout * 1e9:
+                if not self._watchdog_tripped and self._last_command_ns is not None:
+                    self.get_logger().warn(f'no command for {timeout:g} s: zero efforts')
+                self._watchdog_tripped = self._last_command_ns is not None
+                self._efforts = np.zeros(self.task.act_dim)
+            if self._apply(self._efforts):
+                self._publish_state()
+
+        # -- services ------------------------------------------------------------------
+        def _on_reset(self, request, response):
+            self._awaiting = False
+            self._start_episode()
+            response.success = True
+            response.message = f'episode {self.episode_id} seed {self._seed}'
+            return response
+
+        def _on_pause(self, request, response):
+            self.paused = bool(request.data)
+            self._step_budget = 0
+            if not self.paused and self._pending is not None:
+                pending, self._pending = self._pending, None
+                self._lockstep_step(pending)
+            response.success = True
+            response.message = 'paused' if self.paused else 'running'
+            return response
+
+        def _on_step(self, request, response):
+            if not self.paused:
+                response.success = False
+                response.message = 'the sim is running; pause it (~/pause true) to step'
+                return response
+            self._step_budget += int(self.get_parameter('step_count').value)
+            response.success = True
+            response.message = f'{self._step_budget} steps allowed'
+            if self._pending is not None and self._awaiting:
+                pending, self._pending = self._pending, None
+                self._lockstep_step(pending)
+            return response
+
+    return SimNode
+
+
+_NODE_CLASS = None
+
+
+def sim_node_class():
+    """The SimNode class (built on first use, so importing this module needs no rclpy)."""
+    global _NODE_CLASS
+    if _NODE_CLASS is None:
+        _NODE_CLASS = _make_node_class()
+    return _NODE_CLASS
+
+
+def parse_args(argv=None):
+    from lowg_rover_sim.cli import ros_args_stripped
+
+    parser = argparse.ArgumentParser(
+        prog='lowg-sim', description='The lowg rover simulation node (ROS 2). ROS '
+        'parameters (--ros-args -p name:=value) override these options.')
+    parser.add_argument('--task', default='moon', choices=ROVER_TASKS)
+    parser.add_argument('--mode', default='lockstep', choices=MODES)
+    parser.add_argument('--seed', type=int, default=None, help='episode_seed parameter')
+    parser.add_argument('--max-steps', type=int, default=None, help='max_steps parameter')
+    parser.add_argument('--reset-noise-scale', type=float, default=None)
+    parser.add_argument('--real-time-factor', type=float, default=None)
+    return parser.parse_args(ros_args_stripped(argv))
+
+
+def run_node(node_factory, argv=None) -> int:
+    """Spin the node ``node_factory()`` builds until SIGINT/SIGTERM; 0 on a clean stop."""
+    import rclpy
+    from rclpy.exceptions import ParameterException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    from lowg_rover_sim.cli import ros_args_only, UserError
+
+    rclpy.init(args=['lowg'] + ros_args_only(argv))
+    node = None
+    try:
+        try:
+            node = node_factory()
+        except ParameterException as error:
+            raise UserError(f'bad parameter: {error}') from None
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main(argv=None) -> int:
+    from lowg_rover_sim.cli import cli_errors
+
+    @cli_errors
+    def _main():
+        args = parse_args(argv)
+        defaults = {k: v for k, v in (('episode_seed', args.seed),
+                                       ('max_steps', args.max_steps),
+                                       ('reset_noise_scale', args.reset_noise_scale),
+                                       ('real_time_factor', args.real_time_factor))
+                     if v is not None}
+        cls = sim_node_class()
+        return run_node(lambda: cls(args.task, args.mode, **defaults), argv)
+
+    return _main()
+
+
+if __name__ == '__main__':
+    sys.exit(main())
