@@ -1,4 +1,4 @@
-'''Evolutionary optimizers of the direct encoding (thesis section 3.1), one per module.
+"""Evolutionary optimizers of the direct encoding (thesis section 3.1), one per module.
 
 ``make(name, dim, population, *, seed, initial_population=None, **hyper)`` builds one:
 
@@ -12,7 +12,7 @@ known_fitness / current / set_current_fitness / best / state_dict) is described 
 ``base``. Every setting is checked here, before any work: a bad one raises
 ``OptimizerConfigError`` (a ValueError) with one line saying what is wrong and what is
 expected.
-'''
+"""
 from __future__ import annotations
 
 import json
@@ -45,7 +45,7 @@ OPTIMIZERS: tuple[str, ...] = tuple(_REGISTRY)
 
 def make(name: str, dim: int, population: int, *, seed: int | None,
          initial_population: Any = None, **hyper: Any) -> Optimizer:
-    '''Build optimizer ``name`` for ``(population, dim)`` genomes.
+    """Build optimizer ``name`` for ``(population, dim)`` genomes.
 
     seed: None or a non-negative int for ``np.random.default_rng``; the optimizer owns that
         Generator and draws everything from it.
@@ -53,7 +53,7 @@ def make(name: str, dim: int, population: int, *, seed: int | None,
         controllers' own initialisation). Default: standard normal draws from the
         optimizer's Generator (``cmaes``: x0 = its mean, default zeros).
     hyper: the fields of the algorithm's hyperparameter dataclass.
-    '''
+    """
     if not isinstance(name, str) or name not in _REGISTRY:
         raise OptimizerConfigError(
             f'unknown optimizer {name!r}; expected one of {", ".join(OPTIMIZERS)}')
@@ -71,7 +71,7 @@ def make(name: str, dim: int, population: int, *, seed: int | None,
 
 
 def from_state_dict(d: dict[str, np.ndarray]) -> Optimizer:
-    '''Rebuild an optimizer from ``state_dict()`` alone (name, sizes, hyper, seed inside).'''
+    """Rebuild an optimizer from ``state_dict()`` alone (name, sizes, hyper, seed inside)."""
     name = str(np.asarray(d['name']).item())
     seed = int(np.asarray(d['seed']))
     hyper = json.loads(str(np.asarray(d['hyper']).item()))

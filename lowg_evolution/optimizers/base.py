@@ -1,4 +1,4 @@
-'''Shared machinery of the evolutionary optimizers (thesis section 3.1, direct encoding).
+"""Shared machinery of the evolutionary optimizers (thesis section 3.1, direct encoding).
 
 Every optimizer follows one ask/tell protocol, evosax-style: the hyperparameters live in a
 frozen dataclass (``opt.hyper``) apart from the evolving state, and every random draw comes
@@ -24,7 +24,7 @@ Protocol, the same for ``ga``, ``nes``, ``de`` and ``cmaes``:
 * ``state_dict()`` / ``load_state_dict(d)``: plain numpy arrays only (``np.savez`` then
   ``np.load(allow_pickle=False)``), restoring exactly: a restored optimizer continues with
   bit-identical asks and bests.
-'''
+"""
 from __future__ import annotations
 
 import dataclasses
@@ -39,14 +39,14 @@ STATE_FORMAT = 1
 
 
 class OptimizerConfigError(ValueError):
-    '''An optimizer setting is invalid; the message says what is wrong and what is expected.'''
+    """An optimizer setting is invalid; the message says what is wrong and what is expected."""
 
 
 # --------------------------------------------------------------------------------------------
 # validation helpers (used by the hyperparameter dataclasses and by make())
 
 def check_int(name: str, value: Any, minimum: int) -> int:
-    '''Return ``value`` as int, refusing bools, non-integers and values below ``minimum``.'''
+    """Return ``value`` as int, refusing bools, non-integers and values below ``minimum``."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise OptimizerConfigError(
             f'{name} must be an integer >= {minimum}, got {value!r}')
@@ -57,7 +57,7 @@ def check_int(name: str, value: Any, minimum: int) -> int:
 
 def check_real(name: str, value: Any, *, positive: bool = False,
                low: float | None = None, high: float | None = None) -> float:
-    '''Return ``value`` as a finite float, optionally > 0 or inside ``[low, high]``.'''
+    """Return ``value`` as a finite float, optionally > 0 or inside ``[low, high]``."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise OptimizerConfigError(f'{name} must be a finite real number, got {value!r}')
     value = float(value)
@@ -71,7 +71,7 @@ def check_real(name: str, value: Any, *, positive: bool = False,
 
 
 def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
-    '''Return ``value`` if it is one of ``choices``.'''
+    """Return ``value`` if it is one of ``choices``."""
     if not isinstance(value, str) or value not in choices:
         raise OptimizerConfigError(
             f'{name} must be one of {", ".join(repr(c) for c in choices)}, got {value!r}')
@@ -79,7 +79,7 @@ def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
 
 
 def check_seed(seed: Any) -> int | None:
-    '''Seeds are None (fresh OS entropy) or a non-negative integer.'''
+    """Seeds are None (fresh OS entropy) or a non-negative integer."""
     if seed is None:
         return None
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
@@ -89,7 +89,7 @@ def check_seed(seed: Any) -> int | None:
 
 
 def check_initial_population(initial: Any, population: int, dim: int) -> np.ndarray | None:
-    '''A finite ``(population, dim)`` float64 copy of ``initial``, or None.'''
+    """A finite ``(population, dim)`` float64 copy of ``initial``, or None."""
     if initial is None:
         return None
     try:
@@ -110,7 +110,7 @@ def check_initial_population(initial: Any, population: int, dim: int) -> np.ndar
 
 
 def build_hyper(cls: type, name: str, hyper: dict[str, Any]):
-    '''Instantiate the hyperparameter dataclass ``cls``, naming unknown keys.'''
+    """Instantiate the hyperparameter dataclass ``cls``, naming unknown keys."""
     valid = [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(set(hyper) - set(valid))
     if unknown:
@@ -124,17 +124,17 @@ def build_hyper(cls: type, name: str, hyper: dict[str, Any]):
 # fitness helpers
 
 def rank_key(fitness: np.ndarray) -> np.ndarray:
-    '''Fitness with NaN mapped to -inf, so that NaN ranks last in every comparison.'''
+    """Fitness with NaN mapped to -inf, so that NaN ranks last in every comparison."""
     return np.where(np.isnan(fitness), -np.inf, fitness)
 
 
 def order_best_first(fitness: np.ndarray) -> np.ndarray:
-    '''Indices sorted best first; NaN/-inf last; ties keep index order (stable).'''
+    """Indices sorted best first; NaN/-inf last; ties keep index order (stable)."""
     return np.argsort(-rank_key(fitness), kind='stable')
 
 
 def argbest(fitness: np.ndarray) -> int:
-    '''Index of the best fitness (NaN last, first index on ties).'''
+    """Index of the best fitness (NaN last, first index on ties)."""
     return int(order_best_first(fitness)[0])
 
 
@@ -149,19 +149,19 @@ def _text(d: dict[str, np.ndarray], key: str) -> str:
 
 
 def text_array(text: str) -> np.ndarray:
-    '''A 0-d numpy unicode array (survives ``np.load(allow_pickle=False)``).'''
+    """A 0-d numpy unicode array (survives ``np.load(allow_pickle=False)``)."""
     return np.array(text, dtype=np.str_)
 
 
 # --------------------------------------------------------------------------------------------
 
 class Optimizer:
-    '''Base of the four optimizers: argument checks, pending ask, common state.
+    """Base of the four optimizers: argument checks, pending ask, common state.
 
     Subclasses implement ``_ask() -> (genomes, known)``, ``_tell(fitness)`` (fitness has the
     known entries already merged in, NaN/-inf untouched), ``current()``,
     ``_set_current_fitness(f)``, ``best`` and ``_state()`` / ``_load_state(d)``.
-    '''
+    """
 
     name: ClassVar[str] = ''
 
@@ -181,7 +181,7 @@ class Optimizer:
     # ---- protocol -------------------------------------------------------------------------
 
     def ask(self) -> np.ndarray:
-        '''The ``(population, dim)`` individuals of this generation (a copy).'''
+        """The ``(population, dim)`` individuals of this generation (a copy)."""
         if self._pending is None:
             genomes, known = self._ask()
             self._pending = np.ascontiguousarray(genomes, dtype=np.float64)
@@ -190,13 +190,13 @@ class Optimizer:
 
     @property
     def known_fitness(self) -> np.ndarray:
-        '''After ``ask()``: NaN where the individual needs evaluating, else its fitness.'''
+        """After ``ask()``: NaN where the individual needs evaluating, else its fitness."""
         if self._pending_known is None:
             raise RuntimeError(f'{self.name}: known_fitness is defined only after ask()')
         return self._pending_known.copy()
 
     def tell(self, fitness: Any) -> None:
-        '''Report the fitness (maximised) of the individuals returned by ``ask()``.'''
+        """Report the fitness (maximised) of the individuals returned by ``ask()``."""
         if self._pending is None:
             raise RuntimeError(f'{self.name}: tell() called before ask(); call ask() first')
         f = self._fitness_array(fitness, self.population, 'tell')
@@ -213,11 +213,11 @@ class Optimizer:
         self._pending_known = None
 
     def set_current_fitness(self, fitness: Any) -> None:
-        '''Replace the fitness of the individuals returned by ``current()``.
+        """Replace the fitness of the individuals returned by ``current()``.
 
         NaN marks a fitness as unknown. Allowed at any time after the first ``tell``, also
         between ``ask`` and ``tell``.
-        '''
+        """
         if self.generation == 0:
             raise RuntimeError(
                 f'{self.name}: set_current_fitness() needs at least one completed tell()')
@@ -237,7 +237,7 @@ class Optimizer:
     # ---- state ---------------------------------------------------------------------------
 
     def state_dict(self) -> dict[str, np.ndarray]:
-        '''The whole state as numpy arrays (no object arrays; ``np.savez``-able).'''
+        """The whole state as numpy arrays (no object arrays; ``np.savez``-able)."""
         pending = self._pending is not None
         d = {
             'format': np.array(STATE_FORMAT, dtype=np.int64),
@@ -258,8 +258,8 @@ class Optimizer:
         return d
 
     def load_state_dict(self, d: dict[str, np.ndarray]) -> None:
-        '''Restore a ``state_dict()`` of an optimizer made with the same name, dim,
-        population and hyperparameters (ValueError otherwise).'''
+        """Restore a ``state_dict()`` of an optimizer made with the same name, dim,
+        population and hyperparameters (ValueError otherwise)."""
         fmt = int(_array(d, 'format'))
         if fmt != STATE_FORMAT:
             raise ValueError(f'state_dict format {fmt}, expected {STATE_FORMAT}')
@@ -333,5 +333,5 @@ class Optimizer:
 
 
 def load_array(d: dict[str, np.ndarray], key: str) -> np.ndarray:
-    '''``d[key]`` as a float64 array copy, with a clear error when missing.'''
+    """``d[key]`` as a float64 array copy, with a clear error when missing."""
     return np.array(_array(d, key), dtype=np.float64)

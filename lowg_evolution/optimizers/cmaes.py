@@ -1,9 +1,9 @@
-'''CMA-ES through pycma (``cma.CMAEvolutionStrategy``), an addition to the thesis methods.
+"""CMA-ES through pycma (``cma.CMAEvolutionStrategy``), an addition to the thesis methods.
 
 The thesis (section 3.1) compares GA, NES and DE only; CMA-ES is offered with the same
 ask/tell protocol as a self-adaptive baseline. Nothing here is hand-written CMA-ES: pycma
 does every update; this wrapper only feeds it, keeps it quiet and makes it resumable.
-'''
+"""
 from __future__ import annotations
 
 import dataclasses
@@ -18,14 +18,14 @@ from .base import check_real, load_array, Optimizer, OptimizerConfigError
 
 @dataclasses.dataclass(frozen=True)
 class CMAESHyper:
-    '''CMA-ES hyperparameters (none in the thesis; choices documented here).
+    """CMA-ES hyperparameters (none in the thesis; choices documented here).
 
     sigma0: initial step size, > 0. Default 0.05, the mutation scale the thesis chose for GA
         and NES (4.3), so that all methods start exploring at the same scale around the
         controllers' initial weights; CMA-ES adapts it from there.
     diagonal: pycma option ``CMA_diagonal`` (sep-CMA-ES, linear cost per sample); use it for
         large genomes, where the full covariance (dim x dim, eigendecomposition) is slow.
-    '''
+    """
 
     sigma0: float = 0.05
     diagonal: bool = False
@@ -142,7 +142,7 @@ class CMAES(Optimizer):
 
     @property
     def best(self):
-        '''Best of the mean (if its fitness is known) and the last told samples.'''
+        """Best of the mean (if its fitness is known) and the last told samples."""
         if self.generation == 0:
             raise RuntimeError('cmaes: best is defined after the first tell()')
         genomes = np.concatenate([self.current()[0], self._samples])

@@ -1,4 +1,4 @@
-'''Differential Evolution, thesis section 3.1.3 (Algorithm 3), defaults from 4.3 / A.3.'''
+"""Differential Evolution, thesis section 3.1.3 (Algorithm 3), defaults from 4.3 / A.3."""
 from __future__ import annotations
 
 import dataclasses
@@ -125,7 +125,7 @@ class DE(Optimizer):
 
     @property
     def best(self):
-        '''``(genome, fitness)`` of the best current individual by its latest fitness.'''
+        """``(genome, fitness)`` of the best current individual by its latest fitness."""
         if self.generation == 0:
             raise RuntimeError('de: best is defined after the first tell()')
         return self._best_of(self._genomes, self._fitness)

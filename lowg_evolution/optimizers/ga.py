@@ -1,4 +1,4 @@
-'''Genetic Algorithm, thesis section 3.1.1 (Algorithm 1), defaults from section 4.3 / A.1.'''
+"""Genetic Algorithm, thesis section 3.1.1 (Algorithm 1), defaults from section 4.3 / A.1."""
 from __future__ import annotations
 
 import dataclasses
@@ -20,13 +20,13 @@ PARENT_SELECTIONS = ('rank', 'uniform')
 
 @dataclasses.dataclass(frozen=True)
 class GAHyper:
-    '''GA hyperparameters (thesis Table 2, chosen values in bold there).
+    """GA hyperparameters (thesis Table 2, chosen values in bold there).
 
     sigma: mutation scale, std of the Gaussian noise added to a parent (0.05).
     elites: individuals passed on unchanged, with their fitness (1, as in [39]).
     parent_selection: 'rank' (rank-based fitness-proportional, chosen in 4.3 / A.1) or
         'uniform' (the original paper [39]).
-    '''
+    """
 
     sigma: float = 0.05
     elites: int = 1
@@ -44,12 +44,12 @@ class GAHyper:
 
 
 def rank_weights(fitness: np.ndarray) -> np.ndarray:
-    '''Sampling weights ``w_i = rank_i / sum_j rank_j`` (thesis 3.1.1).
+    """Sampling weights ``w_i = rank_i / sum_j rank_j`` (thesis 3.1.1).
 
     Ranks run from 1 (worst) to N (best); NaN/-inf rank lowest; ties are broken by index
     (the earlier index gets the higher rank), so the weights are a deterministic function
     of the fitness.
-    '''
+    """
     n = fitness.shape[0]
     ranks = np.empty(n)
     ranks[order_best_first(fitness)] = np.arange(n, 0, -1, dtype=np.float64)
@@ -57,7 +57,7 @@ def rank_weights(fitness: np.ndarray) -> np.ndarray:
 
 
 class GA(Optimizer):
-    '''Genetic Algorithm of Such et al. [39] as in thesis Algorithm 1.
+    """Genetic Algorithm of Such et al. [39] as in thesis Algorithm 1.
 
     Generation 0: ``ask()`` returns the initial population (all unknown); ``tell`` stores
     its fitness. Every later generation:
@@ -76,7 +76,7 @@ class GA(Optimizer):
     replaces it, e.g. after the epoch re-test). ``best`` is the individual of the current
     population with the highest current fitness (NaN last, first index on ties); it is the
     first elite of the next generation.
-    '''
+    """
 
     name = 'ga'
 
@@ -123,7 +123,7 @@ class GA(Optimizer):
 
     @property
     def best(self):
-        '''``(genome, fitness)`` of the best current individual by its latest fitness.'''
+        """``(genome, fitness)`` of the best current individual by its latest fitness."""
         if self.generation == 0:
             raise RuntimeError('ga: best is defined after the first tell()')
         return self._best_of(self._genomes, self._fitness)

@@ -1,7 +1,7 @@
-'''Natural Evolution Strategy (OpenAI-ES), thesis section 3.1.2 (Algorithm 2).
+"""Natural Evolution Strategy (OpenAI-ES), thesis section 3.1.2 (Algorithm 2).
 
 Defaults from section 4.3 / A.2; start-up protocol from section 4.4.
-'''
+"""
 from __future__ import annotations
 
 import dataclasses
@@ -23,7 +23,7 @@ FITNESS_SHAPINGS = ('none', 'centered_ranks')
 
 @dataclasses.dataclass(frozen=True)
 class NESHyper:
-    '''NES hyperparameters (thesis Table 3).
+    """NES hyperparameters (thesis Table 3).
 
     sigma: mutation scale, the std of the perturbations (0.05).
     learning_rate: gamma of Algorithm 2 (0.01).
@@ -32,7 +32,7 @@ class NESHyper:
         [-0.5, 0.5], best = +0.5).
     The number of samples is the optimizer's population (thesis 4.3: 100 samples = 50
     antithetic pairs); it must be even.
-    '''
+    """
 
     sigma: float = 0.05
     learning_rate: float = 0.01
@@ -52,7 +52,7 @@ class NESHyper:
 
 
 def centered_ranks(fitness: np.ndarray) -> np.ndarray:
-    '''Ranks mapped linearly to [-0.5, 0.5] (best +0.5), NaN/-inf lowest, ties by index.'''
+    """Ranks mapped linearly to [-0.5, 0.5] (best +0.5), NaN/-inf lowest, ties by index."""
     n = fitness.shape[0]
     ranks = np.empty(n)
     ranks[order_best_first(fitness)] = np.arange(n - 1, -1, -1, dtype=np.float64)
@@ -72,7 +72,7 @@ def raw_fitness(fitness: np.ndarray) -> np.ndarray:
 
 
 class NES(Optimizer):
-    '''OpenAI-ES with antithetic sampling, thesis Algorithm 2.
+    """OpenAI-ES with antithetic sampling, thesis Algorithm 2.
 
     Generation 0 (thesis 4.4): ``ask()`` returns the random initial population; ``tell``
     makes its best individual (NaN last) the first centre X, with its told fitness.
@@ -98,7 +98,7 @@ class NES(Optimizer):
     RuntimeError). ``best`` is the best of the centre (only if its fitness is known) and the
     samples told in the last generation (after generation 0: the initial population), by
     their latest fitness; NaN last; the centre wins ties.
-    '''
+    """
 
     name = 'nes'
 
@@ -153,7 +153,7 @@ class NES(Optimizer):
 
     @property
     def best(self):
-        '''Best of the centre (if its fitness is known) and the last told samples.'''
+        """Best of the centre (if its fitness is known) and the last told samples."""
         if self.generation == 0:
             raise RuntimeError('nes: best is defined after the first tell()')
         genomes = np.concatenate([self._centre[None, :], self._samples])

@@ -1,4 +1,4 @@
-'''Tests of lowg_evolution.optimizers (thesis 3.1 Algorithms 1-3, 4.3 defaults, 4.4).'''
+"""Tests of lowg_evolution.optimizers (thesis 3.1 Algorithms 1-3, 4.3 defaults, 4.4)."""
 import json
 
 import numpy as np
@@ -18,13 +18,13 @@ NAMES = ('ga', 'nes', 'de', 'cmaes')
 
 
 def sphere(x):
-    '''Maximised: -||x - 3||^2, optimum 0 at x = 3.'''
+    """Maximised: -||x - 3||^2, optimum 0 at x = 3."""
     x = np.atleast_2d(x)
     return -np.sum((x - 3.0) ** 2, axis=1)
 
 
 def step(opt, fitness_fn=sphere, centre=True):
-    '''One generation: ask, evaluate the unknown ones, tell; NES/CMA-ES centre evaluated.'''
+    """One generation: ask, evaluate the unknown ones, tell; NES/CMA-ES centre evaluated."""
     x = opt.ask()
     known = opt.known_fitness
     f = np.where(np.isnan(known), fitness_fn(x), np.nan)
@@ -399,7 +399,7 @@ def test_determinism(name):
 
 
 def noisy(seed):
-    '''A noisy fitness with occasional NaN, deterministic per call sequence.'''
+    """A noisy fitness with occasional NaN, deterministic per call sequence."""
     rng = np.random.default_rng(seed)
 
     def f(x):
