@@ -18,12 +18,22 @@ $(STAMP): setup.py setup.cfg
 	$(BIN)/pip install --quiet -e '.[ros,test]'
 	touch $(STAMP)
 
-# Offscreen rendering (lowg-render) needs an EGL or OSMesa driver from the system.
-render-deps:
-	@$(BIN)/python -c 'import mujoco; mujoco.GLContext(64, 64)' 2>/dev/null || \
-	  (command -v apt-get >/dev/null && (apt-get update -qq && \
-	   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libgl1-mesa-dri libosmesa6 >/dev/null) \
-	   || echo 'render-deps: could not install EGL/OSMesa; lowg-render will not work')
+# Offscreen rendering (lowg-render) needs an EGL or OSMesa driver from the system: Mesa's
+# EGL (libegl1 libegl-mesa0, with the llvmpipe DRI driver libgl1-mesa-dri) is the default,
+# OSMesa (libosmesa6) the fallback. Nothing is installed when one of them already works.
+render-deps: $(STAMP)
+	@probe='import mujoco; mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16).close()'; \
+	for gl in egl osmesa; do \
+	  MUJOCO_GL=$$gl PYOPENGL_PLATFORM=$$gl $(BIN)/python -c "$$probe" >/dev/null 2>&1 && exit 0; \
+	done; \
+	sudo=; [ "$$(id -u)" = 0 ] || sudo='sudo -n'; \
+	if command -v apt-get >/dev/null && $$sudo apt-get update -qq && \
+	   DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq --no-install-recommends \
+	     libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 >/dev/null; then \
+	  echo 'render-deps: installed libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6'; \
+	else \
+	  echo 'render-deps: could not install EGL/OSMesa (apt-get as root); lowg-render will not work'; \
+	fi
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
