@@ -51,7 +51,8 @@ setup(
     ],
     extras_require={
         'ros': ['ros-jazzy-rclpy[fastrtps]==7.1.6', 'ros-jazzy-common-interfaces>=5.3,<6'],
-        'test': ['pytest>=8,<10', 'pytest-timeout>=2.3,<3', 'ruff>=0.6,<1', 'colcon-common-extensions>=0.3,<0.4'],
+        'test': ['pytest>=8,<10', 'pytest-timeout>=2.3,<3', 'ruff>=0.6,<1',
+                 'colcon-common-extensions>=0.3,<0.4'],
     },
     entry_points={
         'console_scripts': [

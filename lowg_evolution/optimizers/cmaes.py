@@ -15,6 +15,8 @@ import numpy as np
 
 from .base import check_real, load_array, Optimizer, OptimizerConfigError
 
+DIAGONAL_ABOVE_DIM = 1000
+
 
 @dataclasses.dataclass(frozen=True)
 class CMAESHyper:
@@ -23,19 +25,23 @@ class CMAESHyper:
     sigma0: initial step size, > 0. Default 0.05, the mutation scale the thesis chose for GA
         and NES (4.3), so that all methods start exploring at the same scale around the
         controllers' initial weights; CMA-ES adapts it from there.
-    diagonal: pycma option ``CMA_diagonal`` (sep-CMA-ES, linear cost per sample); use it for
-        large genomes, where the full covariance (dim x dim, eigendecomposition) is slow.
+    diagonal: pycma option ``CMA_diagonal`` (sep-CMA-ES, linear cost per sample). None (the
+        default) chooses it for genomes of more than ``DIAGONAL_ABOVE_DIM`` genes, where the
+        full covariance (dim x dim, eigendecomposition) is too slow and too big: the
+        controllers' genomes have 10^4 - 10^5 genes.
     """
 
     sigma0: float = 0.05
-    diagonal: bool = False
+    diagonal: bool | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'sigma0', check_real(
             'cmaes: sigma0', self.sigma0, positive=True))
+        if self.diagonal is None:
+            return
         if not isinstance(self.diagonal, (bool, np.bool_)):
             raise OptimizerConfigError(
-                f'cmaes: diagonal must be True or False, got {self.diagonal!r}')
+                f'cmaes: diagonal must be True, False or None, got {self.diagonal!r}')
         object.__setattr__(self, 'diagonal', bool(self.diagonal))
 
     def check(self, dim: int, population: int) -> None:
@@ -106,7 +112,8 @@ class CMAES(Optimizer):
             'popsize': self.population,
             'seed': np.nan,
             'randn': self._randn,
-            'CMA_diagonal': self.hyper.diagonal,
+            'CMA_diagonal': (self.dim > DIAGONAL_ABOVE_DIM if self.hyper.diagonal is None
+                             else self.hyper.diagonal),
             'verbose': -9,
             'verb_log': 0,
             'verb_disp': 0,
