@@ -137,3 +137,15 @@ def test_cli_without_mujoco_gl_finds_a_backend(bag_dir, tmp_path):
                            '32'], capture_output=True, text=True, timeout=120, env=env)
     assert done.returncode == 0, done.stderr
     assert iio.imread(out, index=None).shape[1:3] == (32, 32)
+
+
+def test_no_gl_backend_is_one_clear_line(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(render, 'gl_error', lambda: 'EGLError: no display')
+    monkeypatch.setattr(render, 'probe_backend', lambda backend: f'{backend} missing')
+    monkeypatch.delenv(render._REEXEC_FLAG, raising=False)
+    code = render.main(['--bag', str(tmp_path), '--task', 'moon', '--out',
+                        str(tmp_path / 'g.gif')])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert 'no offscreen OpenGL backend works' in err and 'make render-deps' in err
+    assert 'osmesa missing' in err
