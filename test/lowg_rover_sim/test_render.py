@@ -78,23 +78,30 @@ def test_mp4_from_genome(genome_file, tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ['gait.mp4']
 
 
+def _rover_pixels(shot):
+    """(count, centre x, centre y) of the rover's orange limbs (red well above blue)."""
+    ys, xs = np.nonzero(shot[..., 0] - shot[..., 2] > 100)
+    return len(xs), (xs.mean() if len(xs) else np.nan), (ys.mean() if len(ys) else np.nan)
+
+
 @needs_gl
 def test_camera_follows_the_rover(genome_file, tmp_path):
-    """The rover fills the middle of the frame, at the start and after it moved."""
+    """The rover stays in the middle of the frame, wherever it walks (5 m further on the
+    same state gives the same picture of it)."""
     task = make_task('moon')
     _, qpos = render.qpos_from_genome(genome_file, 'moon', STEPS, 1)
     moved = qpos.copy()
-    moved[:, 0] += 5.0  # the same gait 5 m further along x
-    shots = []
+    moved[:, 0] += 5.0
+    seen = []
     for states, name in ((qpos, 'a.gif'), (moved, 'b.gif')):
-        done = render.render_qpos(task, states[:1], tmp_path / name, width=160, height=120)
+        done = render.render_qpos(task, states[-1:], tmp_path / name, width=160, height=120)
         assert done['frames'] == 1
-        shots.append(iio.imread(tmp_path / name, index=None)[0, ..., :3].astype(float))
-    for shot in shots:
-        middle, edge = shot[40:100, 60:100], shot[:, :20]
-        assert np.abs(middle.mean(axis=(0, 1)) - edge.mean(axis=(0, 1))).max() > 10
-    rover_a, rover_b = shots[0][40:100, 60:100], shots[1][40:100, 60:100]
-    assert np.abs(rover_a - rover_b).mean() < 25  # tracked: the rover stays in the middle
+        shot = iio.imread(tmp_path / name, index=None)[0, ..., :3].astype(float)
+        count, x, y = _rover_pixels(shot)
+        assert count > 50, 'the rover is not in the picture'
+        assert 50 < x < 110 and 30 < y < 100, (x, y)
+        seen.append((count, x, y))
+    np.testing.assert_allclose(seen[0], seen[1], rtol=0.1, atol=3)
 
 
 def _run_cli(*args, env=None):
