@@ -8,6 +8,11 @@ returns. A centre individual (NES, CMA-ES) is evaluated on ``retest_episodes``. 
 fitnesses replace the old ones; with ``early_stop`` the run ends when an epoch does not
 raise the re-tested best. Finally the best individual is tested on ``final_episodes``.
 
+``history.csv`` holds per generation the best, mean, median and std fitness of the
+population after selection (GA, DE) or of the generation's samples (NES, CMA-ES, whose
+population is a single centre), the evaluations and environment steps so far, the wall
+time and, at epoch ends, the re-tested best.
+
 After every generation ``best.npz``, ``history.csv`` and ``checkpoint.npz`` are rewritten
 atomically; ``resume`` continues from the checkpoint and ends with the same best genome,
 bit for bit, as an uninterrupted run (every random draw comes from the run seed).
@@ -203,7 +208,10 @@ class Evolution:
                     epoch_best = max(epoch_best, retest_best) if np.isfinite(retest_best) \
                         else epoch_best
                 best_genome, best_fitness = optimizer.best
-                row = {'generation': generation, **_finite_stats(fitness),
+                # GA, DE: the statistics of the population after selection; NES, CMA-ES
+                # (whose population is one centre): of the generation's samples.
+                population_fitness = current if len(current) == cfg.population else fitness
+                row = {'generation': generation, **_finite_stats(np.asarray(population_fitness)),
                        'evaluations': evaluations, 'env_steps': env_steps,
                        'wall_s': round(time.perf_counter() - t_start, 3),
                        'retest_best': retest_best}
