@@ -28,7 +28,8 @@ class Gait:
 
     frames: list
     episode_return: float
-    episode_ended: bool   # terminated or truncated before the step limit ran out
+    episode_ended: bool   # the episode ended (terminated or truncated) in the last step
+    terminated: bool      # it ended by a fall (body or wheel on the ground) or a failure
     task: str
     seed: int
 
@@ -66,20 +67,20 @@ def run_gait(policy, genome: np.ndarray, task: str, steps: int, seed: int) -> Ga
         obs, _ = env.reset(seed=[int(seed)])
         params = policy.unpack(np.asarray(genome, dtype=np.float64)[None])
         state = policy.initial_state(1, 1)
-        frames, total, ended = [], 0.0, False
+        frames, total, ended, fell = [], 0.0, False, False
         for _ in range(steps):
             action, state = policy.step(params, state, obs.reshape(1, 1, -1))
             action = np.asarray(action, dtype=np.float64).reshape(1, -1)
             efforts = spec.action_to_effort(action)
-            obs, reward, _, _, info = env.step(action)
+            obs, reward, terminated, _, info = env.step(action)
             if not info['active'][0]:
                 break
             total += float(reward[0])
             frames.append(telemetry_from_env(env, 0, efforts[0]))
             if env.episode_done[0]:
-                ended = True
+                ended, fell = True, bool(terminated[0])
                 break
-        return Gait(frames, total, ended, task, int(seed))
+        return Gait(frames, total, ended, fell, task, int(seed))
     finally:
         env.close()
 
@@ -121,7 +122,8 @@ def main(argv=None) -> int:
         raise UserError('the episode recorded no control step')
     path = write_gait_bag(args.out, gait.frames, storage=args.storage,
                           robot_description=robot_description_for(task), force=args.force)
-    end = 'episode ended' if gait.episode_ended else 'step limit'
+    end = ('episode terminated' if gait.terminated else 'episode truncated'
+           if gait.episode_ended else 'step limit')
     print(f'recorded {len(gait.frames)} steps on {task} (seed {args.seed}, {end}), return '
           f'{gait.episode_return:.3f} -> {path} ({args.storage})')
     return 0

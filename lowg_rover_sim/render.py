@@ -158,7 +158,7 @@ class _VideoWriter:
 
 
 def render_qpos(task, qpos_frames, out, *, width: int = 640, height: int = 480,
-                fps: float | None = None) -> dict:
+                fps: float | None = None, shadows: bool = True) -> dict:
     """Render the (T, nq) states ``qpos_frames`` of ``task`` to ``out`` (.mp4 or .gif).
 
     Returns {'path', 'frames', 'fps', 'stride'}. Raises UserError for bad arguments.
@@ -184,6 +184,9 @@ def render_qpos(task, qpos_frames, out, *, width: int = 640, height: int = 480,
     data = mujoco.MjData(model)
     camera = _camera(model, task.main_body)
     renderer = mujoco.Renderer(model, height, width)
+    flags = renderer.scene.flags
+    flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False  # nothing reflects; a costly pass
+    flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(shadows)
     writer = _VideoWriter(out, rate / stride)
     try:
         for qpos in qpos_frames[::stride]:
@@ -262,6 +265,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--fps', type=float, default=None,
                         help='frames per second (default min(30, control rate)); a frame is '
                         'taken every round(rate/fps) steps, played back in real time')
+    parser.add_argument('--no-shadows', action='store_true',
+                        help='skip shadows (about 2.5x faster with software OpenGL)')
     parser.add_argument('--steps', type=int, default=1000,
                         help='with --genome: control steps to run at most (default 1000)')
     parser.add_argument('--seed', type=int, default=0,
@@ -322,7 +327,8 @@ def main(argv=None) -> int:
         source = f'genome {args.genome}'
     if not len(qpos):
         raise UserError(f'{source}: no state to render')
-    done = render_qpos(task, qpos, out, width=args.width, height=args.height, fps=args.fps)
+    done = render_qpos(task, qpos, out, width=args.width, height=args.height, fps=args.fps,
+                       shadows=not args.no_shadows)
     print(f'rendered {done["frames"]} frames ({len(qpos)} steps, every {done["stride"]}, '
           f'{done["fps"]:g} fps, {args.width}x{args.height}, {active_gl_backend() or "gl"}) '
           f'of {task.name} from {source} -> {done["path"]}')
