@@ -57,6 +57,9 @@ def run_gait(policy, genome: np.ndarray, task: str, steps: int, seed: int) -> Ga
 
     if steps < 1:
         raise UserError(f'--steps must be >= 1, got {steps}')
+    if task not in ROVER_TASKS + VARIANT_TASKS:
+        raise UserError(f'bags are recorded for the rover tasks only '
+                        f'({", ".join(ROVER_TASKS + VARIANT_TASKS)}), not {task!r}')
     env = make_vec(task, 1, num_threads=1, autoreset=False)
     try:
         spec = env.task

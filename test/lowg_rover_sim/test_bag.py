@@ -173,3 +173,13 @@ def test_cli_existing_out_needs_force(tmp_path, genome_file, capsys):
     assert record_main(argv) == 2
     assert '--force' in capsys.readouterr().err
     assert record_main(argv + ['--force']) == 0
+
+
+def test_cli_benchmark_task_refused(tmp_path, capsys):
+    policy = make_policy('snn', 105, 8)  # Ant-v5's sizes
+    path = tmp_path / 'ant.npz'
+    save_genome(path, policy.init_genomes(np.random.default_rng(1), 1)[0],
+                policy.description(), 'ant', 0.0)
+    assert record_main(['--genome', str(path), '--out', str(tmp_path / 'bag')]) == 2
+    assert 'rover tasks only' in capsys.readouterr().err
+    assert not (tmp_path / 'bag').exists()
