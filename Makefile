@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export MUJOCO_GL ?= egl
-export PYOPENGL_PLATFORM ?= egl
+export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 
 .PHONY: venv test lint evolve bench clean render-deps
 
@@ -45,7 +45,7 @@ evolve: $(STAMP) render-deps
 	$(BIN)/lowg-evolve --config config/evolve_quick.yaml --out runs/moon_snn_de --force
 	$(BIN)/lowg-record --genome runs/moon_snn_de/best.npz --task moon --steps 1000 --seed 0 \
 	  --out runs/moon_snn_de/gait_bag --force
-	$(BIN)/lowg-render --bag runs/moon_snn_de/gait_bag --task moon --out runs/moon_snn_de/gait.mp4
+	$(BIN)/lowg-render --bag runs/moon_snn_de/gait_bag --task moon --out runs/moon_snn_de/gait.mp4 --no-shadows
 
 bench: $(STAMP)
 	$(BIN)/lowg-bench --task moon --json

@@ -18,7 +18,7 @@ EXECUTABLES = {
 data_files = [
     ('share/ament_index/resource_index/packages', [f'resource/{p}' for p in ROS_PACKAGES]),
 ]
-for package in ROS_PACKAGES:
+for package in ROS_PACKAGES[::-1]:  # colcon checks the last entry of package.xml: ours
     data_files.append((f'share/{package}', ['package.xml']))
     data_files.append((f'lib/{package}', [f'scripts/{package}/{e}' for e in EXECUTABLES[package]]))
 data_files += [

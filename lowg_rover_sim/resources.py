@@ -14,8 +14,11 @@ def resource_path(kind: str, name: str) -> Path:
 
     Raises FileNotFoundError naming every place looked at.
     """
+    # source checkout; this interpreter's prefix (pip); the install prefix of this module
+    # (colcon: <prefix>/lib/pythonX.Y/site-packages/lowg_rover_sim/resources.py)
     candidates = [_REPO_ROOT / kind / name,
-                  Path(sys.prefix) / 'share' / 'lowg_rover_sim' / kind / name]
+                  Path(sys.prefix) / 'share' / 'lowg_rover_sim' / kind / name,
+                  Path(__file__).resolve().parents[4] / 'share' / 'lowg_rover_sim' / kind / name]
     try:  # a ROS install: the ament index knows the share directory.
         from ament_index_python.packages import get_package_share_directory
 

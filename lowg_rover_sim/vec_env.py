@@ -83,7 +83,7 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
                          else AutoresetMode.DISABLED, 'render_fps': round(1 / task.dt_s)}
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, (task.act_dim,), np.float64)
         if task.name in ('swimmer', 'halfcheetah', 'ant'):
-            low, high = self.model.actuator_ctrlrange.T.copy()
+            low, high = self.model.actuator_ctrlrange.T.astype(np.float32)
             self.single_action_space = gym.spaces.Box(low, high, dtype=np.float32)
         self.single_observation_space = gym.spaces.Box(-np.inf, np.inf, (task.obs_dim,),
                                                        np.float64)
