@@ -16,9 +16,11 @@ def resource_path(kind: str, name: str) -> Path:
     """
     # source checkout; this interpreter's prefix (pip); the install prefix of this module
     # (colcon: <prefix>/lib/pythonX.Y/site-packages/lowg_rover_sim/resources.py)
+    here = Path(__file__).resolve().parents
     candidates = [_REPO_ROOT / kind / name,
-                  Path(sys.prefix) / 'share' / 'lowg_rover_sim' / kind / name,
-                  Path(__file__).resolve().parents[4] / 'share' / 'lowg_rover_sim' / kind / name]
+                  Path(sys.prefix) / 'share' / 'lowg_rover_sim' / kind / name]
+    if len(here) > 4:
+        candidates.append(here[4] / 'share' / 'lowg_rover_sim' / kind / name)
     try:  # a ROS install: the ament index knows the share directory.
         from ament_index_python.packages import get_package_share_directory
 

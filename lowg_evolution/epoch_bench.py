@@ -1,0 +1,73 @@
+"""Wall time of one thesis-protocol epoch, extrapolated from a few generations (Table 16).
+
+``python -m lowg_evolution.epoch_bench [--generations 3] [--algo de] [--task moon]``
+
+Runs ``--generations`` generations of the thesis protocol (population 100, 15 episodes of
+up to 1000 steps, SNN, 2 threads) and times each. An epoch is 100 such generations plus
+the re-test of the whole population on 30 episodes, which costs what two generations
+cost (twice the episodes); so the estimate is ``mean generation time * 102``. It also
+reports the environment steps per second the evaluation reached and, measured in the
+same run, ``lowg-bench``'s batched env steps per second (1500 environments, open-loop
+controls), and their ratio. The last line is JSON.
+"""
+import argparse
+import json
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from lowg_evolution.evolution import Evolution
+from lowg_evolution.run_config import load_run_config
+from lowg_rover_sim.bench import measure_env, single_thread_mj_step_rate
+from lowg_rover_sim.resources import resource_path
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog='epoch_bench', description=__doc__.split('\n\n')[0])
+    p.add_argument('--generations', type=int, default=3)
+    p.add_argument('--algo', default='de')
+    p.add_argument('--arch', default='snn')
+    p.add_argument('--task', default='moon')
+    p.add_argument('--threads', type=int, default=2)
+    args = p.parse_args(argv)
+    config = load_run_config(resource_path('config', 'evolve_thesis.yaml'), task=args.task,
+                             algo=args.algo, arch=args.arch, generations=args.generations,
+                             threads=args.threads)
+    with tempfile.TemporaryDirectory() as out:
+        evolution = Evolution(config, out, force=True)
+        t0 = time.perf_counter()
+        evolution.run(progress=False)
+        import csv
+
+        rows = list(csv.DictReader(open(f'{out}/history.csv')))
+    walls = np.diff([0.0] + [float(r['wall_s']) for r in rows])
+    steps = np.diff([0] + [int(r['env_steps']) for r in rows])
+    per_generation = float(walls.mean())
+    eval_rate = float(steps.sum() / walls.sum())
+    bench_rate, starts, controls, env = measure_env(args.task, 1500, args.threads, 40, 0)
+    mj_rate = single_thread_mj_step_rate(env, starts, controls)
+    env.close()
+    limit = args.threads * mj_rate / env.task.frame_skip
+    result = {
+        'generations_timed': len(rows), 'seconds_per_generation': round(per_generation, 2),
+        'epoch_estimate_s': round(per_generation * 102, 1),
+        'epoch_estimate_min': round(per_generation * 102 / 60, 1),
+        'evaluation_env_steps_per_s': round(eval_rate, 1),
+        'bench_env_steps_per_s': round(bench_rate, 1),
+        'evaluation_to_bench': round(eval_rate / bench_rate, 3),
+        'physics_limit_steps_per_s': round(limit, 1),
+        'evaluation_to_physics_limit': round(eval_rate / limit, 3),
+        'mean_episode_steps': round(float(steps.sum()) / (len(rows) * 100 * 15), 1),
+        'total_wall_s': round(time.perf_counter() - t0, 1),
+    }
+    print(f'{per_generation:.1f} s per generation ({eval_rate:,.0f} env steps/s, '
+          f'{result["evaluation_to_bench"]:.0%} of lowg-bench\'s {bench_rate:,.0f}); '
+          f'one epoch (100 generations + re-test) ~ {result["epoch_estimate_min"]} min')
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
