@@ -76,7 +76,12 @@ def test_defaults_are_thesis_choices():
         'sigma': 0.05, 'learning_rate': 0.01, 'fitness_shaping': 'none'}
     assert make('de', 2, 11, seed=0).hyper.__dict__ == {
         'F': 0.1, 'Cr': 0.9, 'couples': 5, 'base': 'best'}
-    assert make('cmaes', 2, 4, seed=0).hyper.__dict__ == {'sigma0': 0.05, 'diagonal': False}
+    assert make('cmaes', 2, 4, seed=0).hyper.__dict__ == {'sigma0': 0.05, 'diagonal': None}
+
+
+def test_cmaes_goes_diagonal_for_large_genomes():
+    assert make('cmaes', 1001, 4, seed=0)._es.opts['CMA_diagonal'] is True
+    assert make('cmaes', 50, 4, seed=0)._es.opts['CMA_diagonal'] is False
 
 
 # ---- protocol --------------------------------------------------------------------------------
