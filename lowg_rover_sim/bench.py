@@ -11,6 +11,9 @@ Measured in one run, on the same model and the same controls:
 3. ``physics_limit_steps_per_s`` = threads * single-thread mj_step rate / frame_skip,
    in control steps per second, and ``ratio_to_physics_limit`` = 1 / 3.
 
+Shared machines are noisy: 1 and 2 are measured in ``--rounds`` alternating rounds and
+each figure is the best of its rounds, so that a slow moment hits both alike.
+
 The rover's single-thread rate is also reported beside Ant-v5's, measured in the same run
 (``--no-compare`` skips that). With ``--controller ARCH`` the time of one batched policy
 step at the same batch is printed beside the time of one physics control step.
@@ -38,6 +41,16 @@ def open_loop_controls(rng: np.random.Generator, steps: int, n: int, act_dim: in
     return 0.6 * np.sin(2 * np.pi * freq * t + phase)
 
 
+def time_env(env, controls, seed: int) -> float:
+    """Env steps per second of ``env`` stepped through ``controls`` (steps, n, act)."""
+    env.reset(seed=seed)
+    env.step(controls[0])  # warm up the thread pool
+    t0 = time.perf_counter()
+    for k in range(1, controls.shape[0]):
+        env.step(controls[k])
+    return env.num_envs * (controls.shape[0] - 1) / (time.perf_counter() - t0)
+
+
 def measure_env(task: str, envs: int, threads: int, steps: int, seed: int):
     """Return (env_steps_per_s, start states, controls, env) for the batched run."""
     env = make_vec(task, envs, seed=seed, num_threads=threads, autoreset=True)
@@ -50,12 +63,7 @@ def measure_env(task: str, envs: int, threads: int, steps: int, seed: int):
         start_states.append(s)
     controls = open_loop_controls(np.random.default_rng(seed), steps, envs, env.task.act_dim,
                                   env.task.dt_s)
-    env.step(controls[0])  # warm up the thread pool
-    t0 = time.perf_counter()
-    for k in range(1, steps):
-        env.step(controls[k])
-    elapsed = time.perf_counter() - t0
-    return envs * (steps - 1) / elapsed, np.array(start_states), controls, env
+    return time_env(env, controls, seed), np.array(start_states), controls, env
 
 
 def single_thread_mj_step_rate(env, start_states: np.ndarray, controls: np.ndarray) -> float:
@@ -97,6 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--threads', type=int, default=2, help='physics threads (default 2)')
     parser.add_argument('--steps', type=int, default=60, help='control steps to time')
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--rounds', type=int, default=3,
+                        help='alternating measurement rounds; the best of each is reported')
     parser.add_argument('--controller', choices=('snn', 'rnn', 'mlp'), default=None,
                         help='also time one batched policy step of this architecture')
     parser.add_argument('--no-compare', action='store_true',
@@ -108,11 +118,14 @@ def build_parser() -> argparse.ArgumentParser:
 @cli_errors
 def main(argv=None) -> int:
     args = build_parser().parse_args(ros_args_stripped(argv))
-    if args.envs < 1 or args.threads < 1 or args.steps < 2:
-        raise ValueError('--envs and --threads must be >= 1 and --steps >= 2')
+    if args.envs < 1 or args.threads < 1 or args.steps < 2 or args.rounds < 1:
+        raise ValueError('--envs, --threads and --rounds must be >= 1 and --steps >= 2')
     rate, starts, controls, env = measure_env(args.task, args.envs, args.threads, args.steps,
                                               args.seed)
     mj_rate = single_thread_mj_step_rate(env, starts, controls)
+    for _ in range(args.rounds - 1):
+        rate = max(rate, time_env(env, controls, args.seed))
+        mj_rate = max(mj_rate, single_thread_mj_step_rate(env, starts, controls))
     fs = env.task.frame_skip
     limit = args.threads * mj_rate / fs
     result = {
