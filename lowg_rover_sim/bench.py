@@ -6,8 +6,9 @@ Measured in one run, on the same model and the same controls:
    smooth open-loop controls (random-phase sinusoids, a gait-like pattern; episodes that
    end are autoreset, and that cost is counted).
 2. the single-thread ``mj_step`` rate: a sample of the same environments replayed from
-   their recorded start states with the recorded controls on one thread (plain
-   ``mj_step(model, data, frame_skip)`` calls).
+   their recorded start states with the same motor commands, on one thread, by
+   ``mujoco.rollout`` without a thread pool (one C call per environment: the bare
+   physics, no Python per step).
 3. ``physics_limit_steps_per_s`` = threads * single-thread mj_step rate / frame_skip,
    in control steps per second, and ``ratio_to_physics_limit`` = 1 / 3.
 
@@ -68,21 +69,18 @@ def measure_env(task: str, envs: int, threads: int, steps: int, seed: int):
 
 def single_thread_mj_step_rate(env, start_states: np.ndarray, controls: np.ndarray) -> float:
     """mj_step calls per second on one thread, replaying recorded states and controls."""
+    from mujoco import rollout
+
     m, fs = env.model, env.task.frame_skip
-    datas = []
-    for s in start_states:
-        d = mujoco.MjData(m)
-        mujoco.mj_setState(m, d, s, FULL_PHYSICS)
-        mujoco.mj_forward(m, d)
-        datas.append(d)
-    steps = controls.shape[0]
-    t0 = time.perf_counter()
-    for i, d in enumerate(datas):
-        for k in range(steps):
-            d.ctrl[:] = controls[k, i]
-            mujoco.mj_step(m, d, fs)
-    elapsed = time.perf_counter() - t0
-    return len(datas) * steps * fs / elapsed
+    n = start_states.shape[0]
+    efforts = env.task.action_to_effort(controls[:, :n])            # (steps, n, nu)
+    ctrl = np.ascontiguousarray(np.repeat(efforts.transpose(1, 0, 2), fs, axis=1))
+    data = mujoco.MjData(m)
+    with rollout.Rollout(nthread=0) as runner:
+        t0 = time.perf_counter()
+        runner.rollout(m, data, start_states, ctrl)
+        elapsed = time.perf_counter() - t0
+    return n * ctrl.shape[1] / elapsed
 
 
 def time_controller(arch: str, env, envs: int) -> float | None:
