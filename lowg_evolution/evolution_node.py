@@ -12,9 +12,13 @@ interfaces only:
 - waits for that episode's ``/lowg_sim/episode_result`` ``[return, length, failure,
   episode_seed, episode_id]``.
 
+On loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) it defaults
+``FASTDDS_BUILTIN_TRANSPORTS=SHM`` in this process, as the graph's nodes get it.
+
 Every wait is bounded by ``timeout_s``: a silent controller (lockstep waits for a command
 each step) or a missing node ends in TimeoutError naming what did not answer.
 """
+import os
 import time
 
 import numpy as np
@@ -40,6 +44,9 @@ class EvolutionClient:
         from lowg_rover_sim.cli import default_loopback
 
         default_loopback()
+        if os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST':
+            # as lowg_rover_sim.graph.Graph does for the nodes: shared memory only
+            os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'SHM')
         self.timeout_s = float(timeout_s)
         self._describe = describe or (lambda: '')
         self._context = rclpy.Context()

@@ -3,8 +3,9 @@
 ``python -m lowg_rover_sim.graph --task moon --genome best.npz [--mode realtime]`` starts
 the sim and the controller node, each its own process (``sys.executable -m ...``, the
 environment inherited: ``ROS_DOMAIN_ID``, and ``ROS_AUTOMATIC_DISCOVERY_RANGE`` defaulted
-to ``LOCALHOST``). SIGINT/SIGTERM stop them all (SIGINT first, then SIGTERM, then
-SIGKILL); when one exits on its own the others are stopped and its exit status is
+to ``LOCALHOST``, and then ``FASTDDS_BUILTIN_TRANSPORTS`` to ``SHM``). SIGINT/SIGTERM
+stop them all (SIGINT first, then SIGTERM, then SIGKILL); when one exits on its own the
+others are stopped and its exit status is
 returned. The evolution node is ``lowg-evolve --graph``, which builds its own graph with
 :class:`Graph` through ``lowg_evolution.graph_evaluator.GraphEvaluator``. ROS 2 users
 have the same graph in ``launch/rover_graph.launch.py``.
@@ -50,6 +51,13 @@ class Graph:
         self.log_dir = None if log_dir is None else Path(log_dir)
         self.env = dict(os.environ if env is None else env)
         self.env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        if self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST':
+            # Loopback only: Fast DDS's shared-memory transport alone doubles the lockstep
+            # rate; it still matches every local participant on the default transports.
+            self.env.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'SHM')
+        root = str(Path(__file__).resolve().parents[1])  # importable from a checkout too
+        paths = [p for p in self.env.get('PYTHONPATH', '').split(os.pathsep) if p]
+        self.env['PYTHONPATH'] = os.pathsep.join([root] + [p for p in paths if p != root])
         self.processes: dict[str, subprocess.Popen] = {}
         self._logs = {}
 

@@ -77,6 +77,7 @@ def _make_node_class():
         ParameterDescriptor,
         SetParametersResult,
     )
+    from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
@@ -135,11 +136,13 @@ def _make_node_class():
             qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
             latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            self._joint_pub = self.create_publisher(JointState, '/joint_states', qos)
-            self._imu_pub = self.create_publisher(Imu, '/imu', qos)
-            self._clock_pub = self.create_publisher(Clock, '/clock', qos)
-            self._odom_pub = self.create_publisher(Odometry, '/odom', qos)
-            self._tf_pub = (self.create_publisher(TFMessage, '/tf', qos)
+            # No QoS-event waitables on the per-step topics: each one costs every spin.
+            quiet = {'event_callbacks': PublisherEventCallbacks(use_default_callbacks=False)}
+            self._joint_pub = self.create_publisher(JointState, '/joint_states', qos, **quiet)
+            self._imu_pub = self.create_publisher(Imu, '/imu', qos, **quiet)
+            self._clock_pub = self.create_publisher(Clock, '/clock', qos, **quiet)
+            self._odom_pub = self.create_publisher(Odometry, '/odom', qos, **quiet)
+            self._tf_pub = (self.create_publisher(TFMessage, '/tf', qos, **quiet)
                             if TFMessage is not None else None)
             results = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -148,8 +151,9 @@ def _make_node_class():
             description = self.create_publisher(String, '/robot_description', latched)
             description.publish(String(data=resource_path('urdf', 'rover.urdf').read_text()))
             self._description_pub = description
-            self.create_subscription(Float64MultiArray, '/effort_controller/commands',
-                                     self._on_command, qos)
+            self.create_subscription(
+                Float64MultiArray, '/effort_controller/commands', self._on_command, qos,
+                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
             self.create_service(Trigger, '~/reset', self._on_reset)
             self.create_service(SetBool, '~/pause', self._on_pause)
             self.create_service(Trigger, '~/step', self._on_step)
@@ -423,11 +427,23 @@ def parse_args(argv=None):
     return parser.parse_args(ros_args_stripped(argv))
 
 
+def _executor():
+    import os
+
+    if os.environ.get('LOWG_EXECUTOR') == 'events':
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
 def run_node(node_factory, argv=None) -> int:
     """Spin the node ``node_factory()`` builds until SIGINT/SIGTERM; 0 on a clean stop."""
     import rclpy
     from rclpy.exceptions import ParameterException
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
 
     from lowg_rover_sim.cli import ros_args_only, UserError
 
@@ -438,7 +454,7 @@ def run_node(node_factory, argv=None) -> int:
             node = node_factory()
         except ParameterException as error:
             raise UserError(f'bad parameter: {error}') from None
-        executor = SingleThreadedExecutor()
+        executor = _executor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -41,6 +41,7 @@ def genome_swap_problem(record, policy) -> str | None:
 
 def _make_node_class():
     from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+    from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Imu, JointState
@@ -82,10 +83,14 @@ def _make_node_class():
             self.episodes = 0
             self.add_on_set_parameters_callback(self._on_set_parameters)
             qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-            self._pub = self.create_publisher(Float64MultiArray, '/effort_controller/commands',
-                                              qos)
-            self.create_subscription(JointState, '/joint_states', self._on_joints, qos)
-            self.create_subscription(Imu, '/imu', self._on_imu, qos)
+            # No QoS-event waitables on the per-step topics: each one costs every spin.
+            quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
+            self._pub = self.create_publisher(
+                Float64MultiArray, '/effort_controller/commands', qos,
+                event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+            self.create_subscription(JointState, '/joint_states', self._on_joints, qos,
+                                     event_callbacks=quiet)
+            self.create_subscription(Imu, '/imu', self._on_imu, qos, event_callbacks=quiet)
             self.get_logger().info(f'{self.policy.arch} controller ready: {path} '
                                    f'({self.policy.genome_size} genes, task {record.task})')
 
