@@ -63,7 +63,7 @@ class GraphEvaluator:
         first = self._write_genome(np.zeros(policy.genome_size))
         self.graph = Graph({
             'sim': sim_command(task, 'lockstep', max_steps=int(steps or 0),
-                               reset_noise_scale=reset_noise_scale),
+                               reset_noise_scale=reset_noise_scale, autostart=False),
             'controller': controller_command(first)}, log_dir=self._dir / 'logs')
         self.client = None
         try:

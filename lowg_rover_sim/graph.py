@@ -21,7 +21,7 @@ import time
 
 def sim_command(task: str, mode: str = 'lockstep', *, seed: int | None = None,
                 max_steps: int | None = None, reset_noise_scale: float | None = None,
-                real_time_factor: float | None = None) -> list[str]:
+                real_time_factor: float | None = None, autostart: bool = True) -> list[str]:
     """The command line that starts the sim node in a new Python process."""
     argv = [sys.executable, '-m', 'lowg_rover_sim.sim_node', '--task', task, '--mode', mode]
     for flag, value in (('--seed', seed), ('--max-steps', max_steps),
@@ -29,7 +29,7 @@ def sim_command(task: str, mode: str = 'lockstep', *, seed: int | None = None,
                         ('--real-time-factor', real_time_factor)):
         if value is not None:
             argv += [flag, repr(value)]
-    return argv
+    return argv if autostart else argv + ['--no-autostart']
 
 
 def controller_command(genome: str | os.PathLike) -> list[str]:

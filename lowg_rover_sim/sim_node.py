@@ -25,8 +25,11 @@ more control steps; in lockstep each of them still waits for its command).
 Modes (``mode``, fixed at start):
 - ``lockstep`` (default): the sim publishes an observation (joint states + IMU of one
   instant), waits for exactly one command, steps with it and publishes the next one; an
-  ended episode waits for ``~/reset``. Nothing is published to nobody: the first
-  observation waits until /joint_states and /imu have a subscriber. Commands that arrive
+  ended episode waits for ``~/reset``; a reset while an observation awaits its
+  command first takes (and drops) that command, so no command of the old episode ever
+  reaches the new one (it gives up waiting after ``command_timeout_s``). Nothing is
+  published to nobody: the first observation waits until /joint_states and /imu have a
+  subscriber. Commands that arrive
   when none is awaited are ignored (counted in ``ignored_commands``).
 - ``realtime``: a timer steps at ``real_time_factor`` x real time with the last command;
   after ``command_timeout_s`` without a command the watchdog applies zero efforts (as
@@ -119,6 +122,8 @@ def _make_node_class():
             self._declare('command_timeout_s', 0.5, 'realtime mode: zero efforts after this '
                           'long without a command', float_range=(0.001, 3600.0))
             self._declare('publish_odom', True, 'publish /odom (and /tf where available)')
+            self._declare('autostart', True, 'start an episode at launch (else: at the first '
+                          '~/reset)', read_only=True)
             task = self.get_parameter('task').value
             mode = self.get_parameter('mode').value
             if task not in ROVER_TASKS:
@@ -175,7 +180,9 @@ def _make_node_class():
             self._last_command_ns = None
             self._watchdog_tripped = False
             self._timer = None
-            self._start_episode()
+            self._reset_due_ns = None   # lockstep: a reset waits for the in-flight command
+            if self.get_parameter('autostart').value:
+                self._start_episode()
             if mode == 'lockstep':
                 self.create_timer(0.05, self._retry_deferred)
             else:
@@ -220,6 +227,7 @@ def _make_node_class():
             self._steps = 0
             self._running = True
             self._pending = None
+            self._reset_due_ns = None
             self._efforts = np.zeros(self.task.act_dim)
             if self.mode == 'lockstep':
                 self._offer_observation()
@@ -238,6 +246,9 @@ def _make_node_class():
                 self._awaiting = False
 
         def _retry_deferred(self):
+            if self._reset_due_ns is not None and \
+                    self.get_clock().now().nanoseconds >= self._reset_due_ns:
+                self._start_episode()  # the awaited command never came
             if self._deferred and self._running:
                 self._offer_observation()
 
@@ -332,6 +343,10 @@ def _make_node_class():
                     self._watchdog_tripped = False
                     self.get_logger().info('commands are back')
                 return
+            if self._reset_due_ns is not None:  # the answer to the last observation
+                self.ignored_commands += 1
+                self._start_episode()
+                return
             if not self._awaiting:
                 self.ignored_commands += 1
                 self.get_logger().debug('command ignored: no observation awaits one')
@@ -369,10 +384,22 @@ def _make_node_class():
 
         # -- services ------------------------------------------------------------------
         def _on_reset(self, request, response):
-            self._awaiting = False
-            self._start_episode()
+            seed = int(self.get_parameter('episode_seed').value)
+            if self._reset_due_ns is not None:
+                pass  # already waiting for the in-flight command; the reset stays due
+            elif self.mode == 'lockstep' and self._awaiting:
+                # The command for the current observation may be on its way: a reset now
+                # would apply it to the new episode's first step. Take it (and drop it)
+                # first, or give up waiting after command_timeout_s.
+                self._awaiting = False
+                timeout = self.get_parameter('command_timeout_s').value
+                self._reset_due_ns = self.get_clock().now().nanoseconds + int(timeout * 1e9)
+                self._running = False
+            else:
+                self._start_episode()
             response.success = True
-            response.message = f'episode {self.episode_id} seed {self._seed}'
+            response.message = f'episode {self.episode_id + (self._reset_due_ns is not None)} ' \
+                               f'seed {seed}'
             return response
 
         def _on_pause(self, request, response):
@@ -424,6 +451,8 @@ def parse_args(argv=None):
     parser.add_argument('--max-steps', type=int, default=None, help='max_steps parameter')
     parser.add_argument('--reset-noise-scale', type=float, default=None)
     parser.add_argument('--real-time-factor', type=float, default=None)
+    parser.add_argument('--no-autostart', dest='autostart', action='store_false',
+                        default=None, help='no episode until the first ~/reset')
     return parser.parse_args(ros_args_stripped(argv))
 
 
@@ -475,7 +504,8 @@ def main(argv=None) -> int:
         defaults = {k: v for k, v in (('episode_seed', args.seed),
                                        ('max_steps', args.max_steps),
                                        ('reset_noise_scale', args.reset_noise_scale),
-                                       ('real_time_factor', args.real_time_factor))
+                                       ('real_time_factor', args.real_time_factor),
+                                       ('autostart', args.autostart))
                      if v is not None}
         cls = sim_node_class()
         return run_node(lambda: cls(args.task, args.mode, **defaults), argv)

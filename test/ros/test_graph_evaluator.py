@@ -1,0 +1,104 @@
+"""Evaluation through the ROS graph (sim and controller in separate processes): the same
+returns as headless, genome swap checks, bad commands and bad parameters at the sim."""
+import array
+import math
+
+import numpy as np
+import pytest
+from ros_helpers import Probe, snn_policy, TASK, wait_until
+
+from lowg_evolution.evaluation import BatchEvaluator
+from lowg_evolution.graph_evaluator import GraphEvaluator
+from lowg_snn_controller import make_policy, save_genome
+
+pytestmark = pytest.mark.ros
+STEPS = 100
+SEEDS = [11, 12]
+
+
+@pytest.fixture(scope='module')
+def policy():
+    return snn_policy()
+
+
+@pytest.fixture(scope='module')
+def genomes(policy):
+    return policy.init_genomes(np.random.default_rng(0), 2)
+
+
+@pytest.fixture(scope='module')
+def graph(policy):
+    evaluator = GraphEvaluator(TASK, policy, steps=STEPS, timeout_s=20.0)
+    yield evaluator
+    codes = evaluator.close()
+    assert codes == {'sim': 0, 'controller': 0}, codes
+
+
+def test_graph_returns_equal_headless(graph, policy, genomes):
+    headless = BatchEvaluator(TASK, policy, threads=1, steps=STEPS).evaluate(genomes, SEEDS)
+    through_ros = graph.evaluate(genomes, SEEDS)
+    relative = np.abs(through_ros.returns - headless.returns) / np.abs(headless.returns)
+    print(f'max relative difference of the returns: {relative.max():.3g}')
+    assert relative.max() <= 1e-9
+    np.testing.assert_array_equal(through_ros.lengths, headless.lengths)
+    np.testing.assert_array_equal(through_ros.failures, headless.failures)
+    assert through_ros.returns.shape == (2, 2)
+    # the second genome's episodes differ from the first's: the swap took effect
+    assert not np.allclose(through_ros.returns[0], through_ros.returns[1])
+
+
+def test_genome_swap_refused_with_reason(graph, tmp_path):
+    wrong = make_policy('mlp', 35, 13)
+    path = save_genome(tmp_path / 'mlp.npz', np.zeros(wrong.genome_size),
+                       wrong.description(), TASK, 0.0)
+    with pytest.raises(ValueError, match=r'genes, the running snn controller takes'):
+        graph.client.swap_genome(path)
+    broken = tmp_path / 'broken.npz'
+    broken.write_bytes(b'not a genome')
+    with pytest.raises(ValueError, match='not an npz'):
+        graph.client.swap_genome(broken)
+
+
+def test_genomes_of_the_wrong_size_rejected(graph):
+    with pytest.raises(ValueError, match='expected'):
+        graph.evaluate(np.zeros((1, 5)), SEEDS)
+
+
+@pytest.mark.parametrize(('name', 'value', 'reason'), [
+    ('episode_seed', -1, 'episode_seed'),
+    ('real_time_factor', 0.0, 'real_time_factor'),
+    ('mode', 'realtime', 'read-only'),
+    ('max_steps', 'ten', 'type'),
+])
+def test_sim_parameters_validated(graph, name, value, reason):
+    with pytest.raises(ValueError, match='refused') as refused:
+        graph.client._set_parameter(graph.client._set_sim, 'lowg_sim', name, value)
+    assert reason in str(refused.value) or 'range' in str(refused.value)
+
+
+def test_bad_commands_dropped_counted_and_sim_keeps_running(graph, genomes):
+    from std_msgs.msg import Float64MultiArray
+
+    before = graph.evaluate(genomes[:1], SEEDS[:1])
+    probe = Probe()
+    try:
+        pub = probe.node.create_publisher(Float64MultiArray, '/effort_controller/commands', 10)
+        wait_until(lambda: pub.get_subscription_count() > 0, 10, probe.spin, 'the sim')
+        bad = [[1.0] * 12, [], [math.nan] + [0.0] * 12, [math.inf] * 13, [0.0] * 500]
+        for data in bad:
+            msg = Float64MultiArray()
+            msg.data = array.array('d', data)
+            pub.publish(msg)
+        probe.spin_for(1.2)  # past the 1 s warning throttle
+        msg = Float64MultiArray()
+        msg.data = array.array('d', [math.nan] * 13)
+        pub.publish(msg)
+        probe.spin_for(0.5)
+    finally:
+        probe.close()
+    after = graph.evaluate(genomes[:1], SEEDS[:1])
+    np.testing.assert_array_equal(after.returns, before.returns)
+    log = (graph._dir / 'logs' / 'sim.log').read_text()
+    assert 'dropped a command on /effort_controller/commands: 12 values, expected 13' in log
+    assert f'({len(bad) + 1} dropped so far)' in log
+    assert 'Traceback' not in log
