@@ -1,0 +1,146 @@
+"""The node processes at their boundaries: signals, bad genome files, a silent controller,
+the real-time watchdog and the topics a ROS user sees."""
+import array
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from ros_helpers import Probe, snn_policy, start_graph, TASK, wait_until, write_genome
+
+from lowg_evolution.evolution_node import EvolutionClient
+from lowg_evolution.graph_evaluator import GraphEvaluator
+
+pytestmark = pytest.mark.ros
+
+
+def _wait_up(graph, names=('sim', 'controller'), timeout_s=30.0):
+    client = EvolutionClient(timeout_s=timeout_s, describe=graph.describe)
+    try:
+        if 'controller' in names:
+            client.wait_for_graph(timeout_s, alive=lambda: not graph.exited())
+        else:
+            assert client._set_sim.wait_for_service(timeout_sec=timeout_s), graph.describe()
+    finally:
+        client.close()
+
+
+@pytest.mark.parametrize(('signum', 'mode'), [(signal.SIGINT, 'lockstep'),
+                                              (signal.SIGTERM, 'realtime')])
+def test_signals_stop_nodes_cleanly(tmp_path, signum, mode):
+    genome = write_genome(tmp_path / 'g.npz', snn_policy())
+    graph = start_graph(tmp_path, controller_genome=genome, mode=mode)
+    try:
+        _wait_up(graph)
+        time.sleep(0.5)  # running: commands flowing
+        for process in graph.processes.values():
+            process.send_signal(signum)
+        codes = {name: p.wait(15) for name, p in graph.processes.items()}
+    finally:
+        graph.stop()
+    assert codes == {'sim': 0, 'controller': 0}, graph.describe()
+    for name in codes:
+        log = graph.log_tail(name, 200)
+        assert 'Traceback' not in log, log
+        assert 'ready' in log, log
+
+
+def test_controller_bad_genome_file_one_line(tmp_path):
+    bad = tmp_path / 'bad.npz'
+    bad.write_bytes(b'PK\x03\x04 truncated')
+    for path in (bad, tmp_path / 'missing.npz'):
+        result = subprocess.run(
+            [sys.executable, '-m', 'lowg_snn_controller.controller_node', '--genome', str(path)],
+            capture_output=True, text=True, timeout=60)
+        assert result.returncode == 2, result
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and str(path) in lines[0], result.stderr
+        assert 'Traceback' not in result.stderr
+
+
+def test_silent_controller_is_a_clear_timeout(tmp_path):
+    from sensor_msgs.msg import JointState
+
+    graph = start_graph(tmp_path, autostart=False)
+    probe = Probe()
+    client = None
+    try:
+        probe.node.create_subscription(JointState, '/joint_states', lambda msg: None, 10)
+        _wait_up(graph, names=('sim',))
+        client = EvolutionClient(timeout_s=1.5, describe=graph.describe)
+        assert client._set_sim.wait_for_service(timeout_sec=20)
+        start = time.monotonic()
+        with pytest.raises(TimeoutError, match='controller sent no commands'):
+            client.run_episode(3)
+        assert time.monotonic() - start < 10
+    finally:
+        if client is not None:
+            client.close()
+        probe.close()
+        codes = graph.stop()
+    assert codes == {'sim': 0}
+
+
+def test_graph_evaluator_stalled_controller_times_out(tmp_path):
+    policy = snn_policy()
+    genome = policy.init_genomes(np.random.default_rng(1), 1)
+    evaluator = GraphEvaluator(TASK, policy, steps=20, timeout_s=2.0)
+    try:
+        assert evaluator.evaluate(genome, [5]).lengths[0, 0] == 20
+        evaluator.graph.processes['controller'].send_signal(signal.SIGSTOP)
+        with pytest.raises(TimeoutError, match='within 2 s'):
+            evaluator.evaluate(genome, [5])
+    finally:
+        codes = evaluator.close()
+    assert codes == {'sim': 0, 'controller': 0}
+
+
+def test_realtime_topics_and_watchdog(tmp_path):
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Imu, JointState
+    from std_msgs.msg import Float64MultiArray, String
+
+    graph = start_graph(tmp_path, mode='realtime', real_time_factor=4.0,
+                        sim_args=['--ros-args', '-p', 'command_timeout_s:=0.3'])
+    probe = Probe()
+    seen = {'joints': [], 'imu': [], 'clock': [], 'odom': [], 'description': []}
+    try:
+        node = probe.node
+        node.create_subscription(JointState, '/joint_states',
+                                 lambda m: seen['joints'].append((time.monotonic(), m)), 10)
+        node.create_subscription(Imu, '/imu', lambda m: seen['imu'].append(m), 10)
+        node.create_subscription(Clock, '/clock', lambda m: seen['clock'].append(m), 10)
+        node.create_subscription(Odometry, '/odom', lambda m: seen['odom'].append(m), 10)
+        node.create_subscription(
+            String, '/robot_description', lambda m: seen['description'].append(m),
+            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        pub = node.create_publisher(Float64MultiArray, '/effort_controller/commands', 10)
+        wait_until(lambda: pub.get_subscription_count() > 0 and seen['joints'], 30,
+                   probe.spin, 'the sim')
+        command = Float64MultiArray()
+        command.data = array.array('d', [2.0] * 13)
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            pub.publish(command)
+            probe.spin_for(0.03)
+        last_command = time.monotonic()
+        probe.spin_for(1.0)
+    finally:
+        probe.close()
+        codes = graph.stop()
+    assert codes == {'sim': 0}
+    held = [m for t, m in seen['joints'] if t < last_command]
+    assert any(list(m.effort) == [2.0] * 13 for m in held)
+    late = [m for t, m in seen['joints'] if t > last_command + 0.5]
+    assert late and all(list(m.effort) == [0.0] * 13 for m in late)
+    assert 'zero efforts' in graph.log_tail('sim', 100)
+    joints = seen['joints'][-1][1]
+    assert len(joints.name) == 13 and len(joints.position) == 13
+    assert seen['imu'][-1].header.frame_id == 'base_link'
+    odom = seen['odom'][-1]
+    assert (odom.header.frame_id, odom.child_frame_id) == ('odom', 'base_link')
+    assert seen['clock'] and '<robot' in seen['description'][0].data
