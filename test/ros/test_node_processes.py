@@ -144,3 +144,46 @@ def test_realtime_topics_and_watchdog(tmp_path):
     odom = seen['odom'][-1]
     assert (odom.header.frame_id, odom.child_frame_id) == ('odom', 'base_link')
     assert seen['clock'] and '<robot' in seen['description'][0].data
+
+
+def test_lockstep_pause_and_step(tmp_path):
+    from rosgraph_msgs.msg import Clock
+    from std_srvs.srv import SetBool, Trigger
+
+    genome = write_genome(tmp_path / 'g.npz', snn_policy())
+    graph = start_graph(tmp_path, controller_genome=genome, max_steps=100000,
+                        reset_noise_scale=0.0)
+    probe = Probe()
+    clock = []
+    try:
+        _wait_up(graph)
+        node = probe.node
+        node.create_subscription(Clock, '/clock', lambda m: clock.append(
+            m.clock.sec + m.clock.nanosec * 1e-9), 10)
+        pause = node.create_client(SetBool, '/lowg_sim/pause')
+        step = node.create_client(Trigger, '/lowg_sim/step')
+        assert pause.wait_for_service(timeout_sec=20) and step.wait_for_service(timeout_sec=20)
+
+        def call(client, request):
+            future = client.call_async(request)
+            probe.executor.spin_until_future_complete(future, timeout_sec=10)
+            assert future.done()
+            return future.result()
+
+        refused = call(step, Trigger.Request())
+        assert not refused.success and 'pause' in refused.message
+        wait_until(lambda: len(clock) > 5, 20, probe.spin, 'steps')
+        assert call(pause, SetBool.Request(data=True)).success
+        probe.spin_for(0.3)
+        frozen = clock[-1]
+        probe.spin_for(0.3)
+        assert clock[-1] == frozen
+        assert call(step, Trigger.Request()).success
+        probe.spin_for(0.3)
+        assert abs(clock[-1] - frozen - 0.02) < 1e-9
+        assert call(pause, SetBool.Request(data=False)).success
+        wait_until(lambda: clock[-1] > frozen + 0.1, 20, probe.spin, 'running again')
+    finally:
+        probe.close()
+        codes = graph.stop()
+    assert codes == {'sim': 0, 'controller': 0}
