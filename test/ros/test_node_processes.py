@@ -172,6 +172,9 @@ def test_lockstep_pause_and_step(tmp_path):
 
         refused = call(step, Trigger.Request())
         assert not refused.success and 'pause' in refused.message
+        reset = node.create_client(Trigger, '/lowg_sim/reset')
+        assert reset.wait_for_service(timeout_sec=20)
+        assert call(reset, Trigger.Request()).success  # a fresh 1000-step episode
         wait_until(lambda: len(clock) > 5, 20, probe.spin, 'steps')
         assert call(pause, SetBool.Request(data=True)).success
         probe.spin_for(0.3)
