@@ -39,6 +39,13 @@ class GraphEvaluator:
     def __init__(self, task: str, policy, *, reset_noise_scale: float | None = None,
                  steps: int | None = None, timeout_s: float = 10.0,
                  startup_timeout_s: float = 60.0):
+        try:
+            import rclpy  # noqa: F401
+        except ImportError:
+            from lowg_rover_sim.cli import UserError
+
+            raise UserError('evaluation through the ROS graph needs rclpy: install the .[ros] '
+                            'extra or source a ROS 2 Jazzy install') from None
         from lowg_evolution.evolution_node import EvolutionClient
         from lowg_rover_sim.graph import controller_command, Graph, sim_command
         from lowg_rover_sim.sim_node import ROVER_TASKS
