@@ -46,9 +46,9 @@ def main(argv=None) -> int:
     steps = np.diff([0] + [int(r['env_steps']) for r in rows])
     per_generation = float(walls.mean())
     eval_rate = float(steps.sum() / walls.sum())
-    bench_rate, starts, controls, env = measure_env(args.task, 1500, args.threads, 40, 0)
-    mj_rate = single_thread_mj_step_rate(env, starts, controls)
+    bench_rate, controls, env = measure_env(args.task, 1500, args.threads, 40, 0)
     env.close()
+    mj_rate = single_thread_mj_step_rate(args.task, 1500, controls, 0)
     limit = args.threads * mj_rate / env.task.frame_skip
     result = {
         'generations_timed': len(rows), 'seconds_per_generation': round(per_generation, 2),

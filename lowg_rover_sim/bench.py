@@ -5,10 +5,9 @@ Measured in one run, on the same model and the same controls:
 1. ``env_steps_per_s``: control steps per second of ``make_vec(task, envs)`` driven by
    smooth open-loop controls (random-phase sinusoids, a gait-like pattern; episodes that
    end are autoreset, and that cost is counted).
-2. the single-thread ``mj_step`` rate: a sample of the same environments replayed from
-   their recorded start states with the same motor commands, on one thread, by
-   ``mujoco.rollout`` without a thread pool (one C call per environment: the bare
-   physics, no Python per step).
+2. the single-thread ``mj_step`` rate: the same environments, seeds and controls on a
+   one-thread env, counting only the time spent inside the physics calls (the rollout
+   calls on the rover path, the ``mj_step`` calls on the Gymnasium path).
 3. ``physics_limit_steps_per_s`` = threads * single-thread mj_step rate / frame_skip,
    in control steps per second, and ``ratio_to_physics_limit`` = 1 / 3.
 
@@ -25,12 +24,11 @@ import json
 import sys
 import time
 
-import mujoco
 import numpy as np
 
 from lowg_rover_sim.cli import cli_errors, ros_args_stripped
 from lowg_rover_sim.tasks import TASKS
-from lowg_rover_sim.vec_env import FULL_PHYSICS, make_vec
+from lowg_rover_sim.vec_env import make_vec
 
 
 def open_loop_controls(rng: np.random.Generator, steps: int, n: int, act_dim: int,
@@ -52,35 +50,26 @@ def time_env(env, controls, seed: int) -> float:
     return env.num_envs * (controls.shape[0] - 1) / (time.perf_counter() - t0)
 
 
-def measure_env(task: str, envs: int, threads: int, steps: int, seed: int):
-    """Return (env_steps_per_s, start states, controls, env) for the batched run."""
-    env = make_vec(task, envs, seed=seed, num_threads=threads, autoreset=True)
+def single_thread_mj_step_rate(task: str, envs: int, controls: np.ndarray, seed: int) -> float:
+    """mj_step calls per second of one physics thread: the same environments, seeds and
+    controls on a one-thread env, counting only the time spent inside the physics calls."""
+    env = make_vec(task, envs, seed=seed, num_threads=1, autoreset=True)
     env.reset(seed=seed)
-    starts = [env.data(i) for i in range(min(envs, 64))]
-    start_states = []
-    for d in starts:
-        s = np.zeros(mujoco.mj_stateSize(env.model, FULL_PHYSICS))
-        mujoco.mj_getState(env.model, d, s, FULL_PHYSICS)
-        start_states.append(s)
+    env.step(controls[0])
+    env.mj_steps, env.physics_seconds = 0, 0.0
+    for k in range(1, controls.shape[0]):
+        env.step(controls[k])
+    rate = env.mj_steps / env.physics_seconds
+    env.close()
+    return rate
+
+
+def measure_env(task: str, envs: int, threads: int, steps: int, seed: int):
+    """Return (env_steps_per_s, controls, env) for the batched run."""
+    env = make_vec(task, envs, seed=seed, num_threads=threads, autoreset=True)
     controls = open_loop_controls(np.random.default_rng(seed), steps, envs, env.task.act_dim,
                                   env.task.dt_s)
-    return time_env(env, controls, seed), np.array(start_states), controls, env
-
-
-def single_thread_mj_step_rate(env, start_states: np.ndarray, controls: np.ndarray) -> float:
-    """mj_step calls per second on one thread, replaying recorded states and controls."""
-    from mujoco import rollout
-
-    m, fs = env.model, env.task.frame_skip
-    n = start_states.shape[0]
-    efforts = env.task.action_to_effort(controls[:, :n])            # (steps, n, nu)
-    ctrl = np.ascontiguousarray(np.repeat(efforts.transpose(1, 0, 2), fs, axis=1))
-    data = mujoco.MjData(m)
-    with rollout.Rollout(nthread=0) as runner:
-        t0 = time.perf_counter()
-        runner.rollout(m, data, start_states, ctrl)
-        elapsed = time.perf_counter() - t0
-    return n * ctrl.shape[1] / elapsed
+    return time_env(env, controls, seed), controls, env
 
 
 def time_controller(arch: str, env, envs: int) -> float | None:
@@ -118,12 +107,12 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(ros_args_stripped(argv))
     if args.envs < 1 or args.threads < 1 or args.steps < 2 or args.rounds < 1:
         raise ValueError('--envs, --threads and --rounds must be >= 1 and --steps >= 2')
-    rate, starts, controls, env = measure_env(args.task, args.envs, args.threads, args.steps,
-                                              args.seed)
-    mj_rate = single_thread_mj_step_rate(env, starts, controls)
+    rate, controls, env = measure_env(args.task, args.envs, args.threads, args.steps, args.seed)
+    mj_rate = single_thread_mj_step_rate(args.task, args.envs, controls, args.seed)
     for _ in range(args.rounds - 1):
         rate = max(rate, time_env(env, controls, args.seed))
-        mj_rate = max(mj_rate, single_thread_mj_step_rate(env, starts, controls))
+        mj_rate = max(mj_rate, single_thread_mj_step_rate(args.task, args.envs, controls,
+                                                          args.seed))
     fs = env.task.frame_skip
     limit = args.threads * mj_rate / fs
     result = {
@@ -150,9 +139,9 @@ def main(argv=None) -> int:
     env.close()
     if not args.no_compare:
         other = 'ant' if args.task != 'ant' else 'moon'
-        o_rate, o_starts, o_controls, o_env = measure_env(other, 64, 1, 40, args.seed)
-        o_mj = single_thread_mj_step_rate(o_env, o_starts, o_controls)
+        o_rate, o_controls, o_env = measure_env(other, 64, 1, 40, args.seed)
         o_env.close()
+        o_mj = single_thread_mj_step_rate(other, 64, o_controls, args.seed)
         result[f'{other}_single_thread_mj_steps_per_s'] = round(o_mj, 1)
         print(f'single-thread mj_step/s, same run: {args.task} {mj_rate:,.0f}, '
               f'{other} {o_mj:,.0f}')

@@ -23,6 +23,7 @@ episode the same way.
 """
 from concurrent.futures import ThreadPoolExecutor
 import os
+import time
 
 import gymnasium as gym
 from gymnasium.vector import AutoresetMode
@@ -113,20 +114,28 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         self._done = np.ones(self.num_envs, dtype=bool)
         self._pending_reset = np.zeros(self.num_envs, dtype=bool)
         self._step_time_s = float(self.model.opt.timestep) * task.frame_skip
+        self.mj_steps = 0
+        self.physics_seconds = 0.0
+        """``mj_step`` calls made, and seconds spent in physics calls (summed over threads
+        on the Python-thread path; wall time of the rollout calls on the rover path)."""
         self._chunks = np.array_split(np.arange(self.num_envs), self.num_threads)
         self._pool = (ThreadPoolExecutor(self.num_threads, thread_name_prefix='lowg-physics')
                       if self.num_threads > 1 else None)
 
     # -- physics -------------------------------------------------------------------------
-    def _physics_rows(self, rows) -> None:
-        """Step the given environments by one control step and copy their state out."""
+    def _physics_rows(self, rows) -> float:
+        """Step the given environments by one control step and copy their state out;
+        return the seconds spent inside ``mj_step``."""
         m, fs, datas, ctrl = self.model, self.task.frame_skip, self._datas, self._ctrl
         b, main, post = self._buf, self.task.main_body, self.task.needs_cfrc_ext
-        step, rne = mujoco.mj_step, mujoco.mj_rnePostConstraint
+        step, rne, clock = mujoco.mj_step, mujoco.mj_rnePostConstraint, time.perf_counter
+        inside = 0.0
         for i in rows:
             d = datas[i]
             d.ctrl[:] = ctrl[i]
+            t0 = clock()
             step(m, d, fs)
+            inside += clock() - t0
             if post:
                 rne(m, d)
                 b.cfrc_ext[i] = d.cfrc_ext
@@ -135,6 +144,7 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
             b.sensordata[i] = d.sensordata
             b.main_xpos[i] = d.xpos[main]
             b.time_s[i] = d.time
+        return inside
 
     def _rollout_rows(self, mask: np.ndarray) -> None:
         """Step the masked rover environments by one control step with mujoco.rollout."""
@@ -143,8 +153,10 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         rows = slice(None) if everyone else np.flatnonzero(mask)
         state = self._state if everyone else self._state[rows]
         ctrl = np.repeat(self._ctrl[rows][:, None, :], fs, axis=1)
+        t0 = time.perf_counter()
         out_state, out_sensors = self._rollout.rollout(
             self.model, self._thread_datas, state, ctrl, nstep=fs)
+        self.physics_seconds += time.perf_counter() - t0
         last = out_state[:, -1]
         self._state[rows] = last
         b.qpos[rows] = last[:, self._qpos_cols]
@@ -157,15 +169,16 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
     def _run_physics(self, mask: np.ndarray) -> None:
         if not mask.any():
             return
+        self.mj_steps += int(mask.sum()) * self.task.frame_skip
         if self._use_rollout:
             self._rollout_rows(mask)
             return
         if self._pool is None:
-            self._physics_rows(np.flatnonzero(mask).tolist())
+            self.physics_seconds += self._physics_rows(np.flatnonzero(mask).tolist())
             return
         jobs = [chunk[mask[chunk]].tolist() for chunk in self._chunks]
         for future in [self._pool.submit(self._physics_rows, rows) for rows in jobs if rows]:
-            future.result()
+            self.physics_seconds += future.result()
 
     def _reset_rows(self, rows) -> None:
         m, b, main = self.model, self._buf, self.task.main_body
