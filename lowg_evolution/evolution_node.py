@@ -16,12 +16,15 @@ On loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) it defaults
 ``FASTDDS_BUILTIN_TRANSPORTS=SHM`` in this process, as the graph's nodes get it.
 
 Every wait is bounded by ``timeout_s``: a silent controller (lockstep waits for a command
-each step) or a missing node ends in TimeoutError naming what did not answer.
+each step) or a missing node ends in GraphTimeoutError (a TimeoutError) naming what did not
+answer; a node that exits or refuses ends in GraphError.
 """
 import os
 import time
 
 import numpy as np
+
+from lowg_rover_sim.cli import GraphError, GraphTimeoutError
 
 SIM = 'lowg_sim'
 CONTROLLER = 'lowg_controller'
@@ -73,7 +76,7 @@ class EvolutionClient:
 
     def _fail(self, what: str):
         state = self._describe()
-        raise TimeoutError(f'{what} within {self.timeout_s:g} s' +
+        raise GraphTimeoutError(f'{what} within {self.timeout_s:g} s' +
                            (f'; graph:\n{state}' if state else ''))
 
     def wait_for_graph(self, timeout_s: float | None = None, alive=lambda: True) -> None:
@@ -85,7 +88,7 @@ class EvolutionClient:
                 if time.monotonic() > deadline:
                     self._fail(f'node /{name} did not come up')
                 if not alive():
-                    raise RuntimeError(f'a node of the graph exited:\n{self._describe()}')
+                    raise GraphError(f'a node of the graph exited:\n{self._describe()}')
                 self._executor.spin_once(timeout_sec=0.05)
 
     def _call(self, client, request, what: str):
@@ -115,7 +118,7 @@ class EvolutionClient:
         self._set_parameter(self._set_sim, SIM, 'episode_seed', int(seed))
         response = self._call(self._reset, self._Trigger.Request(), f'/{SIM}/reset')
         if not response.success:
-            raise RuntimeError(f'/{SIM}/reset failed: {response.message}')
+            raise GraphError(f'/{SIM}/reset failed: {response.message}')
         episode = int(response.message.split()[1])
         deadline = time.monotonic() + self.timeout_s
         while episode not in self._results:

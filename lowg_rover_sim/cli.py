@@ -38,6 +38,14 @@ class UserError(Exception):
     """A mistake of the user's that the command reports in one line (exit status 2)."""
 
 
+class GraphError(RuntimeError):
+    """The ROS graph failed (a node exited, a service refused); reported, exit status 1."""
+
+
+class GraphTimeoutError(GraphError, TimeoutError):
+    """A node of the ROS graph did not answer in time (e.g. a silent controller)."""
+
+
 def cli_errors(main):
     """Run ``main`` with loopback DDS defaulted; user errors print one line, exit 2."""
     @functools.wraps(main)
@@ -52,4 +60,8 @@ def cli_errors(main):
             prog = os.path.basename(sys.argv[0]) or 'lowg'
             print(f'{prog}: error: {error}', file=sys.stderr)
             return 2
+        except GraphError as error:
+            prog = os.path.basename(sys.argv[0]) or 'lowg'
+            print(f'{prog}: ROS graph error: {error}', file=sys.stderr)
+            return 1
     return wrapper
