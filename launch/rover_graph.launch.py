@@ -1,36 +1,60 @@
-"""The lowg rover graph for ROS 2 users: the sim and the controller node.
+"""The lowg rover graph for ROS 2 users: the sim, the controller and, optionally, evolution.
 
     ros2 launch lowg_rover_sim rover_graph.launch.py genome:=best.npz [task:=moon]
         [mode:=realtime|lockstep] [real_time_factor:=1.0]
+    ros2 launch lowg_rover_sim rover_graph.launch.py genome:=seed.npz evolve:=true \\
+        [out:=runs/graph] [generations:=10] [population:=12] [episodes:=2]
 
-Without ``launch`` (this repository's tests): ``python -m lowg_rover_sim.graph``. The
-evolution node is ``ros2 run lowg_evolution evolve --graph``, which starts its own sim
-and controller in lockstep.
+With ``evolve:=true`` the sim runs in lockstep without autostart and the evolution node
+(``lowg-evolve --graph --attach``) tunes the controller in place, swapping genomes through
+its ``genome_path`` parameter; ``genome`` must then hold a genome of the evolved
+architecture (any, e.g. from a short headless ``lowg-evolve`` run).
+
+Without ``launch`` (this repository's tests): ``python -m lowg_rover_sim.graph`` starts
+the sim and the controller as supervised processes, and ``lowg-evolve --graph`` starts
+its own.
 """
-from launch.actions import DeclareLaunchArgument
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, ExecuteProcess
+from launch.conditions import IfCondition, UnlessCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
-from launch import LaunchDescription
-
 
 def generate_launch_description():
     task = LaunchConfiguration('task')
+    evolve = LaunchConfiguration('evolve')
+    sim_parameters = {
+        'real_time_factor': ParameterValue(LaunchConfiguration('real_time_factor'),
+                                           value_type=float)}
     return LaunchDescription([
         DeclareLaunchArgument('task', default_value='moon',
                               description='mars, moon, ceres or earth'),
         DeclareLaunchArgument('genome', description='genome file (.npz) for the controller'),
         DeclareLaunchArgument('mode', default_value='realtime',
-                              description='realtime or lockstep'),
+                              description='realtime or lockstep (evolve:=true: lockstep)'),
         DeclareLaunchArgument('real_time_factor', default_value='1.0'),
+        DeclareLaunchArgument('evolve', default_value='false',
+                              description='also run the evolution node on this graph'),
+        DeclareLaunchArgument('out', default_value='runs/graph'),
+        DeclareLaunchArgument('generations', default_value='10'),
+        DeclareLaunchArgument('population', default_value='12'),
+        DeclareLaunchArgument('episodes', default_value='2'),
         Node(package='lowg_rover_sim', executable='sim', name='lowg_sim', output='screen',
-             arguments=['--task', task],
-             parameters=[{
-                 'mode': LaunchConfiguration('mode'),
-                 'real_time_factor': ParameterValue(LaunchConfiguration('real_time_factor'),
-                                                    value_type=float)}]),
+             arguments=['--task', task, '--mode', LaunchConfiguration('mode')],
+             parameters=[sim_parameters], condition=UnlessCondition(evolve)),
+        Node(package='lowg_rover_sim', executable='sim', name='lowg_sim', output='screen',
+             arguments=['--task', task, '--mode', 'lockstep', '--no-autostart'],
+             condition=IfCondition(evolve)),
         Node(package='lowg_snn_controller', executable='controller', name='lowg_controller',
              output='screen',
              parameters=[{'genome_path': LaunchConfiguration('genome')}]),
+        ExecuteProcess(
+            cmd=['ros2', 'run', 'lowg_evolution', 'evolve', '--graph', '--attach',
+                 '--task', task, '--out', LaunchConfiguration('out'),
+                 '--generations', LaunchConfiguration('generations'),
+                 '--population', LaunchConfiguration('population'),
+                 '--episodes', LaunchConfiguration('episodes'), '--force'],
+            output='screen', condition=IfCondition(evolve)),
     ])

@@ -109,6 +109,10 @@ class EvolutionClient:
         if not result.successful:
             raise ValueError(f'/{node} refused {name}={value!r}: {result.reason}')
 
+    def set_sim_parameter(self, name: str, value) -> None:
+        """Set one of the sim's changeable parameters (e.g. ``max_steps``)."""
+        self._set_parameter(self._set_sim, SIM, name, value)
+
     def swap_genome(self, path) -> None:
         """Hand the controller a genome file; ValueError with its reason if refused."""
         self._set_parameter(self._set_controller, CONTROLLER, 'genome_path', str(path))

@@ -32,16 +32,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--force', action='store_true', help='overwrite the run in --out')
     p.add_argument('--graph', action='store_true',
                    help='evaluate through the ROS 2 nodes (needs rclpy)')
+    p.add_argument('--attach', action='store_true',
+                   help='with --graph: drive the sim and controller already running (a '
+                   'launch file) instead of starting them')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     return p
 
 
-def graph_factory(task, policy, cfg):
-    try:
-        from lowg_evolution.graph_evaluator import GraphEvaluator
-    except ImportError as error:
-        raise ValueError(f'--graph needs ROS 2 (rclpy): {error}') from None
-    return GraphEvaluator(task, policy, reset_noise_scale=cfg.reset_noise_scale, steps=cfg.steps)
+def graph_factory(attach: bool):
+    def factory(task, policy, cfg):
+        try:
+            from lowg_evolution.graph_evaluator import GraphEvaluator
+        except ImportError as error:
+            raise ValueError(f'--graph needs ROS 2 (rclpy): {error}') from None
+        return GraphEvaluator(task, policy, reset_noise_scale=cfg.reset_noise_scale,
+                              steps=cfg.steps, attach=attach)
+    return factory
 
 
 @cli_errors
@@ -49,12 +55,14 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(ros_args_stripped(argv))
     if args.resume and args.force:
         raise ValueError('--resume and --force exclude each other')
+    if args.attach and not args.graph:
+        raise ValueError('--attach needs --graph')
     config = load_run_config(args.config, task=args.task, arch=args.arch, algo=args.algo,
                              generations=args.generations, population=args.population,
                              episodes=args.episodes, epoch=args.epoch, seed=args.seed,
                              threads=args.threads, steps=args.steps)
     evolution = Evolution(config, args.out, resume=args.resume, force=args.force,
-                          evaluator_factory=graph_factory if args.graph else None)
+                          evaluator_factory=graph_factory(args.attach) if args.graph else None)
     try:
         result = evolution.run(progress=not args.no_progress)
     except KeyboardInterrupt:

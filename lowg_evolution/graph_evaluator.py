@@ -12,6 +12,10 @@ and the episode in lockstep, and returns the sim's per-episode results as
 observations are bit-identical; only the energy term sees ``effort / limit`` instead of
 the action).
 
+With ``attach=True`` it starts no processes and drives a sim and controller that are
+already running (e.g. from ``launch/rover_graph.launch.py evolve:=true``; the sim must be
+in lockstep mode, and the controller must run a genome of the evolved architecture).
+
 ``python -m lowg_evolution.graph_evaluator --bench`` prints the lockstep throughput.
 """
 import argparse
@@ -38,7 +42,7 @@ class GraphEvaluator:
 
     def __init__(self, task: str, policy, *, reset_noise_scale: float | None = None,
                  steps: int | None = None, timeout_s: float = 10.0,
-                 startup_timeout_s: float = 60.0):
+                 startup_timeout_s: float = 60.0, attach: bool = False):
         try:
             import rclpy  # noqa: F401
         except ImportError:
@@ -67,12 +71,20 @@ class GraphEvaluator:
         self._save = save_genome
         self._dir = Path(tempfile.mkdtemp(prefix='lowg-graph-'))
         self._swaps = 0
+        self.graph = None
+        self.client = None
+        if attach:
+            self.client = EvolutionClient(timeout_s=timeout_s,
+                                          describe=lambda: 'an attached graph')
+            self.client.wait_for_graph(startup_timeout_s)
+            if steps:
+                self.client.set_sim_parameter('max_steps', int(steps))
+            return
         first = self._write_genome(np.zeros(policy.genome_size))
         self.graph = Graph({
             'sim': sim_command(task, 'lockstep', max_steps=int(steps or 0),
                                reset_noise_scale=reset_noise_scale, autostart=False),
             'controller': controller_command(first)}, log_dir=self._dir / 'logs')
-        self.client = None
         try:
             self.graph.start()
             self.client = EvolutionClient(timeout_s=timeout_s, describe=self.graph.describe)
