@@ -33,6 +33,9 @@ import numpy as np
 from lowg_rover_sim.tasks import make_task, RoverTask, StepBuffers, Task
 
 FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
+CTRL = mujoco.mjtState.mjSTATE_CTRL.value
+TIME_QPOS_QVEL = int(mujoco.mjtState.mjSTATE_TIME.value | mujoco.mjtState.mjSTATE_QPOS.value
+                     | mujoco.mjtState.mjSTATE_QVEL.value)
 
 
 def default_threads() -> int:
@@ -107,6 +110,7 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
             self._qvel_cols = slice(1 + nq, 1 + nq + nv)
         else:
             self._datas = [mujoco.MjData(self.model) for _ in range(self.num_envs)]
+            self._py_state = np.zeros((self.num_envs, 1 + self.model.nq + self.model.nv))
         self._ctrl = np.zeros((self.num_envs, task.act_dim))
         self._seed = seed
         self._rngs = [None] * self.num_envs
@@ -118,7 +122,9 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         self.physics_seconds = 0.0
         """``mj_step`` calls made, and seconds spent in physics calls (summed over threads
         on the Python-thread path; wall time of the rollout calls on the rover path)."""
-        self._chunks = np.array_split(np.arange(self.num_envs), self.num_threads)
+        # several chunks per thread: a thread that finishes early takes the next one
+        self._chunks = np.array_split(np.arange(self.num_envs),
+                                      min(self.num_envs, 8 * self.num_threads))
         self._pool = (ThreadPoolExecutor(self.num_threads, thread_name_prefix='lowg-physics')
                       if self.num_threads > 1 else None)
 
@@ -129,21 +135,22 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         m, fs, datas, ctrl = self.model, self.task.frame_skip, self._datas, self._ctrl
         b, main, post = self._buf, self.task.main_body, self.task.needs_cfrc_ext
         step, rne, clock = mujoco.mj_step, mujoco.mj_rnePostConstraint, time.perf_counter
+        get_state, set_state = mujoco.mj_getState, mujoco.mj_setState
+        state, sensors = self._py_state, m.nsensordata > 0
         inside = 0.0
-        for i in rows:
+        for i in rows:  # few Python calls per environment: the GIL is held only here
             d = datas[i]
-            d.ctrl[:] = ctrl[i]
+            set_state(m, d, ctrl[i], CTRL)
             t0 = clock()
             step(m, d, fs)
             inside += clock() - t0
             if post:
                 rne(m, d)
                 b.cfrc_ext[i] = d.cfrc_ext
-            b.qpos[i] = d.qpos
-            b.qvel[i] = d.qvel
-            b.sensordata[i] = d.sensordata
+            get_state(m, d, state[i], TIME_QPOS_QVEL)
             b.main_xpos[i] = d.xpos[main]
-            b.time_s[i] = d.time
+            if sensors:
+                b.sensordata[i] = d.sensordata
         return inside
 
     def _rollout_rows(self, mask: np.ndarray) -> None:
@@ -175,10 +182,14 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
             return
         if self._pool is None:
             self.physics_seconds += self._physics_rows(np.flatnonzero(mask).tolist())
-            return
-        jobs = [chunk[mask[chunk]].tolist() for chunk in self._chunks]
-        for future in [self._pool.submit(self._physics_rows, rows) for rows in jobs if rows]:
-            self.physics_seconds += future.result()
+        else:
+            jobs = [chunk[mask[chunk]].tolist() for chunk in self._chunks]
+            for future in [self._pool.submit(self._physics_rows, rows) for rows in jobs if rows]:
+                self.physics_seconds += future.result()
+        nq, b, state = self.model.nq, self._buf, self._py_state
+        b.time_s[mask] = state[mask, 0]
+        b.qpos[mask] = state[mask, 1:1 + nq]
+        b.qvel[mask] = state[mask, 1 + nq:]
 
     def _reset_rows(self, rows) -> None:
         m, b, main = self.model, self._buf, self.task.main_body
