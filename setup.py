@@ -44,6 +44,7 @@ setup(
         'pyyaml>=6,<7',
         'rosbags>=0.10,<0.12',
         'cma>=4,<5',
+        'numba>=0.60,<1',
         'matplotlib>=3.8,<4',
         'tqdm>=4.66,<5',
         'imageio>=2.34,<3',

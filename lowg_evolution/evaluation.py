@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lowg_rover_sim import make_vec
+from lowg_snn_controller.layers import padded_rows
 
 
 @dataclass(frozen=True)
@@ -71,14 +72,21 @@ class BatchEvaluator:
                              f'{env.task.obs_dim} / {env.task.act_dim}')
         obs, _ = env.reset(seed=np.tile(seeds, P).tolist())
         params = self.policy.unpack(genomes)
-        state = self.policy.initial_state(P, E)
+        # The controllers compute in blocks of GEMM_BLOCK_ROWS episodes (batch-invariant
+        # BLAS); keeping the episode axis padded here spares them re-padding every step.
+        # Rows are independent, so the padding rows change nothing in the real ones.
+        rows = padded_rows(E)
+        state = self.policy.initial_state(P, rows)
+        policy_obs = np.zeros((P, rows, env.task.obs_dim))
         returns = np.zeros(P * E)
         lengths = np.zeros(P * E, dtype=np.int64)
         failures = np.zeros(P * E, dtype=bool)
         limit = self.steps or env.task.max_episode_steps
         for _ in range(limit):
-            action, state = self.policy.step(params, state, obs.reshape(P, E, -1))
-            obs, reward, terminated, truncated, info = env.step(action.reshape(P * E, -1))
+            policy_obs[:, :E] = obs.reshape(P, E, -1)
+            action, state = self.policy.step(params, state, policy_obs)
+            obs, reward, terminated, truncated, info = env.step(
+                action[:, :E].reshape(P * E, -1))
             returns += reward
             lengths += info['active']
             failures |= info['failure']

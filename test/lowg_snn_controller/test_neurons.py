@@ -90,3 +90,23 @@ def test_models_spike_for_strong_input_only(name):
 def test_unknown_neuron_model():
     with pytest.raises(ValueError, match='unknown neuron model'):
         make_neuron_model('hodgkin_huxley', {})
+
+
+def test_fused_berland_kernel_is_bit_identical_to_berland_step():
+    from lowg_snn_controller.neurons import _berland_kernel, berland_step_fused
+
+    if _berland_kernel is None:
+        pytest.skip('numba is not installed: the numpy path is the only one')
+    rng = np.random.default_rng(5)
+    shape = (7, 16, 70)
+    m = rng.normal(size=shape)
+    t = rng.uniform(-0.5, 2.0, shape)
+    current = rng.normal(scale=2.0, size=shape)
+    a, b, c = rng.uniform(0, 1, shape), rng.uniform(0, 1, shape), rng.uniform(0.05, 4, shape)
+    m.flat[::97] = np.inf
+    current.flat[::89] = np.nan
+    t.flat[::83] = -np.inf
+    for got, want in zip(berland_step_fused(m, t, current, a, b, c),
+                         berland_step(m, t, current, a, b, c)):
+        np.testing.assert_array_equal(got, want)
+    assert berland_step_fused(m, t, current, a, b, c)[2].any()
