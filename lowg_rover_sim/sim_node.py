@@ -62,6 +62,22 @@ def _doubles(values) -> array.array:
     return out
 
 
+COMMAND_STAMP_PREFIX = 'efforts@'
+
+
+def command_stamp(msg) -> str | None:
+    """The observation stamp a command answers, if its sender put it in the first layout
+    dimension's label (``efforts@<sec>.<nanosec>``, as our controller does); None for
+    plain commands, which are taken as the answer to the current observation."""
+    try:
+        label = msg.layout.dim[0].label if msg.layout.dim else ''
+    except (AttributeError, IndexError):
+        return None
+    if not label.startswith(COMMAND_STAMP_PREFIX):
+        return None
+    return label[len(COMMAND_STAMP_PREFIX):]
+
+
 def check_command(data, size: int) -> str | None:
     """Why a command cannot be applied (None if it can): wrong length or non-finite."""
     values = np.asarray(data, dtype=np.float64)
@@ -174,6 +190,7 @@ def _make_node_class():
             self._step_budget = 0       # steps allowed while paused (~/step)
             self._pending = None        # lockstep: a command held while paused
             self._awaiting = False      # lockstep: an observation awaits its command
+            self._observation_stamp = ''  # sec.nanosec of the last observation published
             self._deferred = False      # lockstep: the observation waits for subscribers
             self._running = False       # an episode is in progress
             self._efforts = np.zeros(self.task.act_dim)
@@ -282,6 +299,7 @@ def _make_node_class():
             JointState, Imu, Clock, Odometry, _ = self._msgs
             t = telemetry_from_env(self.env, 0, self._efforts)
             stamp = _time_msg(t.time_s)
+            self._observation_stamp = f'{stamp.sec}.{stamp.nanosec:09d}'
             joints = JointState()
             joints.header.stamp = stamp
             joints.name = list(t.joint_names)
@@ -343,9 +361,15 @@ def _make_node_class():
                     self._watchdog_tripped = False
                     self.get_logger().info('commands are back')
                 return
+            answers = command_stamp(msg)
             if self._reset_due_ns is not None:  # the answer to the last observation
                 self.ignored_commands += 1
                 self._start_episode()
+                return
+            if answers is not None and answers != self._observation_stamp:
+                # a late answer to an observation of an episode that has ended: never let it
+                # drive the new episode (the controller stamps its commands, see below)
+                self.ignored_commands += 1
                 return
             if not self._awaiting:
                 self.ignored_commands += 1

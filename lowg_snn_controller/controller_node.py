@@ -41,11 +41,12 @@ def genome_swap_problem(record, policy) -> str | None:
 
 def _make_node_class():
     from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+    import rclpy
     from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Imu, JointState
-    from std_msgs.msg import Float64MultiArray
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
     from lowg_rover_sim.rover_model import ACTUATED_JOINTS
     from lowg_rover_sim.tasks import make_task, RoverTask
@@ -142,7 +143,15 @@ def _make_node_class():
             data = array.array('d')
             data.frombytes(efforts.tobytes())
             msg.data = data
-            self._pub.publish(msg)
+            # which observation this answers, so a lockstep sim can drop a late answer
+            msg.layout.dim = [MultiArrayDimension(
+                label=f'efforts@{key[0]}.{key[1]:09d}', size=len(efforts), stride=len(efforts))]
+            try:
+                self._pub.publish(msg)
+            except Exception:  # noqa: BLE001 - the context went away: we are shutting down
+                if rclpy.ok():
+                    raise
+                return
             self.commands_published += 1
 
         def _start_episode(self):
