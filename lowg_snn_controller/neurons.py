@@ -142,7 +142,7 @@ class BerlandNeuron(NeuronModel):
 
     def step(self, state, current, params):
         arrays = (state['m'], state['t'], current, params['a'], params['b'], params['c'])
-        if _berland_kernel is not None and all(
+        if berland_kernel() is not None and all(
                 x.shape == current.shape and x.dtype == np.float64 for x in arrays):
             m, t, spikes = berland_step_fused(*arrays)
         else:
@@ -173,7 +173,15 @@ def _make_berland_kernel():
     return kernel
 
 
-_berland_kernel = _make_berland_kernel()
+_KERNEL = []
+
+
+def berland_kernel():
+    """The compiled kernel, or None without numba; imported and compiled on first use
+    (so that importing this package stays fast and numba-free until a network steps)."""
+    if not _KERNEL:
+        _KERNEL.append(_make_berland_kernel())
+    return _KERNEL[0]
 
 
 def berland_step_fused(m, t, current, a, b, c):
@@ -186,7 +194,7 @@ def berland_step_fused(m, t, current, a, b, c):
     new_m = np.empty_like(arrays[0])
     new_t = np.empty_like(arrays[0])
     spikes = np.empty(arrays[0].shape, dtype=bool)
-    _berland_kernel(*arrays, new_m, new_t, spikes)
+    berland_kernel()(*arrays, new_m, new_t, spikes)
     shape = np.shape(current)
     return new_m.reshape(shape), new_t.reshape(shape), spikes.reshape(shape)
 

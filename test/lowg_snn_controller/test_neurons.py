@@ -93,9 +93,9 @@ def test_unknown_neuron_model():
 
 
 def test_fused_berland_kernel_is_bit_identical_to_berland_step():
-    from lowg_snn_controller.neurons import _berland_kernel, berland_step_fused
+    from lowg_snn_controller.neurons import berland_kernel, berland_step_fused
 
-    if _berland_kernel is None:
+    if berland_kernel() is None:
         pytest.skip('numba is not installed: the numpy path is the only one')
     rng = np.random.default_rng(5)
     shape = (7, 16, 70)
