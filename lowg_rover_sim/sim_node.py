@@ -500,9 +500,9 @@ def run_node(node_factory, argv=None) -> int:
 
     from lowg_rover_sim.cli import ros_args_only, UserError
 
-    rclpy.init(args=['lowg'] + ros_args_only(argv))
     node = None
     try:
+        rclpy.init(args=['lowg'] + ros_args_only(argv))
         try:
             node = node_factory()
         except ParameterException as error:
@@ -512,10 +512,16 @@ def run_node(node_factory, argv=None) -> int:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:  # noqa: BLE001 - e.g. a publish racing the shutdown a signal began
+        if rclpy.ok():
+            raise
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        try:  # a signal arriving during the cleanup is still a clean stop
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+        except KeyboardInterrupt:
+            pass
     return 0
 
 
