@@ -73,15 +73,17 @@ def measure_env(task: str, envs: int, threads: int, steps: int, seed: int):
 
 
 def time_controller(arch: str, env, envs: int) -> float | None:
-    """Seconds per batched policy step at ``envs`` rows (100 individuals x the rest)."""
+    """Seconds per batched policy step at ``envs`` rows (100 individuals x the rest), as
+    the evaluator runs it: the episode axis padded to whole 8-row gemm blocks (15 -> 16)."""
     try:
         from lowg_snn_controller import make_policy
         from lowg_snn_controller.bench import time_policy_step
+        from lowg_snn_controller.layers import padded_rows
     except ImportError:
         return None
     individuals = 100 if envs % 100 == 0 else 1
     policy = make_policy(arch, env.task.obs_dim, env.task.act_dim)
-    return time_policy_step(policy, individuals, envs // individuals)
+    return time_policy_step(policy, individuals, padded_rows(envs // individuals))
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -74,3 +74,59 @@ def preprocessor(x: np.ndarray, params: dict, prefix: str = 'pre') -> np.ndarray
     """
     hidden = relu_(linear(x, params[f'{prefix}.hidden.weight'], params[f'{prefix}.hidden.bias']))
     return tanh_(linear(hidden, params[f'{prefix}.out.weight'], params[f'{prefix}.out.bias']))
+
+
+def _make_spike_kernel():
+    try:
+        import numba
+    except ImportError:
+        return None
+
+    @numba.njit(cache=True, nogil=True, boundscheck=False)
+    def kernel(sa, sb, sc, weight, out):
+        population, episodes, ka = sa.shape
+        kb, kc, n = sb.shape[2], sc.shape[2], weight.shape[2]
+        for p in range(population):
+            for e in range(episodes):
+                for j in range(n):
+                    out[p, e, j] = 0.0
+                for k in range(ka + kb + kc):
+                    if k < ka:
+                        spike = sa[p, e, k]
+                    elif k < ka + kb:
+                        spike = sb[p, e, k - ka]
+                    else:
+                        spike = sc[p, e, k - ka - kb]
+                    if spike:
+                        for j in range(n):
+                            out[p, e, j] += weight[p, k, j]
+    return kernel
+
+
+_SPIKE_KERNEL = []
+
+
+def spike_linear(spikes: list[np.ndarray], weight: np.ndarray) -> np.ndarray:
+    """``concat(spikes) @ weight`` for binary spike inputs (thesis 2.3.1: punctual spikes).
+
+    Args:
+        spikes: one to three bool arrays ``(P, E, K_i)``, concatenated along the last axis.
+        weight: ``(P, sum K_i, N)`` float64.
+
+    The current of a neuron is the sum of the weight rows of the inputs that spiked,
+    added in input order: with numba only those rows are read (spike rates are a few
+    percent, so this is several times faster than the dense product); without numba it
+    is the dense :func:`linear`, which adds the same rows in the same order (``1 * w``
+    and ``0 * w`` are exact), so both give the same bits. Batch invariant either way.
+    """
+    if not _SPIKE_KERNEL:
+        _SPIKE_KERNEL.append(_make_spike_kernel())
+    kernel = _SPIKE_KERNEL[0]
+    if kernel is None or len(spikes) > 3:
+        return linear(np.concatenate(spikes, axis=2, dtype=np.float64), weight)
+    population, episodes = spikes[0].shape[:2]
+    padded = list(spikes) + [np.zeros((population, episodes, 0), dtype=bool)] * (3 - len(spikes))
+    out = np.empty((population, episodes, weight.shape[2]))
+    kernel(*(np.ascontiguousarray(s, dtype=bool) for s in padded),
+           np.ascontiguousarray(weight), out)
+    return out

@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from .genome import GeneBlock, weight_block
-from .layers import linear, preprocessor
+from .layers import linear, preprocessor, spike_linear
 from .network import Network
 from .neurons import make_neuron_model
 from .rnn import preprocessor_blocks
@@ -115,13 +115,11 @@ class SNNNetwork(Network):
         pre = preprocessor(obs, params)
         spikes1 = self._spiking_layer(
             'l1', linear(pre, params['l1.weight']), params, state, new_state)
-        inputs2 = np.concatenate(
-            [spikes1, state['l2.spikes'], state['l3.spikes']], axis=2, dtype=np.float64)
-        spikes2 = self._spiking_layer(
-            'l2', linear(inputs2, params['l2.weight']), params, state, new_state)
-        inputs3 = np.concatenate([spikes2, state['l3.spikes']], axis=2, dtype=np.float64)
-        spikes3 = self._spiking_layer(
-            'l3', linear(inputs3, params['l3.weight']), params, state, new_state)
+        current2 = spike_linear([spikes1, state['l2.spikes'], state['l3.spikes']],
+                                params['l2.weight'])
+        spikes2 = self._spiking_layer('l2', current2, params, state, new_state)
+        current3 = spike_linear([spikes2, state['l3.spikes']], params['l3.weight'])
+        spikes3 = self._spiking_layer('l3', current3, params, state, new_state)
         # spike train of the last N steps (oldest first) and its running spike count
         train = state['l3.train']
         count = state['l3.count'] + spikes3
