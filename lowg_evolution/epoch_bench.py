@@ -8,7 +8,9 @@ the re-test of the whole population on 30 episodes, which costs what two generat
 cost (twice the episodes); so the estimate is ``mean generation time * 102``. It also
 reports the environment steps per second the evaluation reached and, measured in the
 same run, ``lowg-bench``'s batched env steps per second (1500 environments, open-loop
-controls), and their ratio. The last line is JSON.
+controls), and their ratio; the two drive different gaits, so the physics costs differ:
+``physics_share_of_evolution_wall`` says which part of the run was physics (the rest:
+the controllers, the optimizer, files). The last line is JSON.
 """
 import argparse
 import json
@@ -39,6 +41,7 @@ def main(argv=None) -> int:
         evolution = Evolution(config, out, force=True)
         t0 = time.perf_counter()
         evolution.run(progress=False)
+        physics_share = evolution.evaluator.physics_seconds / (time.perf_counter() - t0)
         import csv
 
         rows = list(csv.DictReader(open(f'{out}/history.csv')))
@@ -59,6 +62,7 @@ def main(argv=None) -> int:
         'evaluation_to_bench': round(eval_rate / bench_rate, 3),
         'physics_limit_steps_per_s': round(limit, 1),
         'evaluation_to_physics_limit': round(eval_rate / limit, 3),
+        'physics_share_of_evolution_wall': round(physics_share, 3),
         'mean_episode_steps': round(float(steps.sum()) / (len(rows) * 100 * 15), 1),
         'total_wall_s': round(time.perf_counter() - t0, 1),
     }

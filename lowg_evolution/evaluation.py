@@ -53,6 +53,7 @@ class BatchEvaluator:
         self.reset_noise_scale = reset_noise_scale
         self.steps = steps
         self._envs = {}
+        self._closed_physics_s = 0.0
 
     def _env(self, n: int):
         if n not in self._envs:
@@ -95,7 +96,13 @@ class BatchEvaluator:
         return EpisodeResults(returns.reshape(P, E), lengths.reshape(P, E),
                               failures.reshape(P, E))
 
+    @property
+    def physics_seconds(self) -> float:
+        """Wall seconds spent inside the physics calls so far (all batch sizes)."""
+        return self._closed_physics_s + sum(e.physics_seconds for e in self._envs.values())
+
     def close(self):
+        self._closed_physics_s = self.physics_seconds
         for env in self._envs.values():
             env.close()
         self._envs.clear()

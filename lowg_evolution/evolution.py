@@ -165,6 +165,7 @@ class Evolution:
             stopped = bool(data['stopped_early'])
         write_config(self.out_dir / 'config.yaml', cfg.to_dict())
         evaluator = self.evaluator_factory(cfg.task, self.policy, cfg)
+        self.evaluator = evaluator
         bar = None
         if progress:
             from tqdm import tqdm
