@@ -103,6 +103,13 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
             self._state = np.zeros((self.num_envs, self._nstate))
             self._rollout = rollout.Rollout(nthread=self.num_threads)
             self._thread_datas = [mujoco.MjData(self.model) for _ in range(self.num_threads)]
+            fs, nu = task.frame_skip, self.model.nu
+            # rollout's own argument checks and allocations cost as much as the physics of
+            # a small batch: the buffers are made once and the checks skipped
+            self._model_list = [self.model] * self.num_envs
+            self._ctrl_seq = np.zeros((self.num_envs, fs, nu))
+            self._out_state = np.zeros((self.num_envs, fs, self._nstate))
+            self._out_sensors = np.zeros((self.num_envs, fs, self.model.nsensordata))
             self._scratch = mujoco.MjData(self.model)
             self._datas = None
             nq, nv = self.model.nq, self.model.nv
@@ -158,11 +165,15 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         fs, b = self.task.frame_skip, self._buf
         everyone = bool(mask.all())
         rows = slice(None) if everyone else np.flatnonzero(mask)
-        state = self._state if everyone else self._state[rows]
-        ctrl = np.repeat(self._ctrl[rows][:, None, :], fs, axis=1)
+        n = self.num_envs if everyone else rows.size
+        state = self._state if everyone else np.ascontiguousarray(self._state[rows])
+        ctrl = self._ctrl_seq[:n]
+        ctrl[:] = self._ctrl[rows][:, None, :]
+        out_state, out_sensors = self._out_state[:n], self._out_sensors[:n]
         t0 = time.perf_counter()
-        out_state, out_sensors = self._rollout.rollout(
-            self.model, self._thread_datas, state, ctrl, nstep=fs)
+        self._rollout.rollout(self._model_list[:n], self._thread_datas, state, ctrl,
+                              control_spec=CTRL, skip_checks=True, nstep=fs,
+                              state=out_state, sensordata=out_sensors)
         self.physics_seconds += time.perf_counter() - t0
         last = out_state[:, -1]
         self._state[rows] = last
