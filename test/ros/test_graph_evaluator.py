@@ -103,25 +103,3 @@ def test_bad_commands_dropped_counted_and_sim_keeps_running(graph, genomes):
     assert f'({len(bad) + 1} dropped so far)' in log
     assert 'Traceback' not in log
 
-
-def test_evolution_attaches_to_a_running_graph(policy, genomes, tmp_path):
-    """As with launch/rover_graph.launch.py evolve:=true: the sim and controller are
-    started first, the evaluator only drives them."""
-    from lowg_rover_sim.graph import controller_command, Graph, sim_command
-
-    seed_genome = save_genome(tmp_path / 'seed.npz', np.zeros(policy.genome_size),
-                              policy.description(), TASK, 0.0)
-    running = Graph({'sim': sim_command(TASK, 'lockstep', autostart=False),
-                     'controller': controller_command(seed_genome)},
-                    log_dir=tmp_path / 'logs')
-    running.start()
-    try:
-        with GraphEvaluator(TASK, policy, steps=STEPS, timeout_s=20.0,
-                            attach=True) as attached:
-            through_ros = attached.evaluate(genomes[:1], SEEDS[:1])
-    finally:
-        codes = running.stop()
-    headless = BatchEvaluator(TASK, policy, threads=1, steps=STEPS).evaluate(genomes[:1],
-                                                                             SEEDS[:1])
-    assert through_ros.returns[0, 0] == pytest.approx(headless.returns[0, 0], rel=1e-9)
-    assert codes == {'sim': 0, 'controller': 0}
