@@ -28,7 +28,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--threads', type=int, help='physics threads (default: all cores)')
     p.add_argument('--steps', type=int, help="episode length cap (default: the task's)")
     p.add_argument('--out', type=Path, default=Path('runs/latest'), help='run directory')
-    p.add_argument('--resume', action='store_true', help='continue the run in --out')
+    p.add_argument('--resume', action='store_true',
+                   help='continue the run in --out with its saved settings (flags given '
+                   'override them; --generations may extend the run)')
     p.add_argument('--force', action='store_true', help='overwrite the run in --out')
     p.add_argument('--graph', action='store_true',
                    help='evaluate through the ROS 2 nodes (needs rclpy)')
@@ -57,7 +59,10 @@ def main(argv=None) -> int:
         raise ValueError('--resume and --force exclude each other')
     if args.attach and not args.graph:
         raise ValueError('--attach needs --graph')
-    config = load_run_config(args.config, task=args.task, arch=args.arch, algo=args.algo,
+    preset = args.config
+    if args.resume and preset is None and (args.out / 'config.yaml').is_file():
+        preset = args.out / 'config.yaml'  # continue with the run's own settings
+    config = load_run_config(preset, task=args.task, arch=args.arch, algo=args.algo,
                              generations=args.generations, population=args.population,
                              episodes=args.episodes, epoch=args.epoch, seed=args.seed,
                              threads=args.threads, steps=args.steps)

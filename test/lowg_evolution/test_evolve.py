@@ -124,3 +124,11 @@ def test_sigint_stops_cleanly_with_a_checkpoint(tmp_path):
     assert b'--resume' in err and b'Traceback' not in err
     with np.load(out / 'checkpoint.npz', allow_pickle=False) as archive:
         assert int(archive['generation']) >= 1
+
+
+def test_resume_needs_only_the_run_directory(tmp_path):
+    assert run_cli(tmp_path / 'run', '--algo', 'ga', '--generations', '2') == 0
+    assert main(['--out', str(tmp_path / 'run'), '--resume', '--generations', '3',
+                 '--no-progress']) == 0
+    rows = (tmp_path / 'run' / 'history.csv').read_text().splitlines()
+    assert len(rows) == 1 + 3
