@@ -76,6 +76,8 @@ def _make_node_class():
                                  ' the controller node drives the rover (35 / 13)')
             self.params = self.policy.unpack(record.genome[None, :])
             self.state = self.policy.initial_state(1, 1)
+            # compile (or load) the numba kernels now, not inside the first step's callback
+            self.policy.step(self.params, self.state, np.zeros((1, 1, self.policy.obs_dim)))
             self._pending = None
             self._last_key = None
             self._joints = None
