@@ -39,6 +39,7 @@ Modes (``mode``, fixed at start):
 """
 import argparse
 import array
+import signal
 import sys
 
 import numpy as np
@@ -517,6 +518,10 @@ def run_node(node_factory, argv=None) -> int:
             raise
     finally:
         try:  # a signal arriving during the cleanup is still a clean stop
+            # rclpy also forwards SIGINT to Python, whose KeyboardInterrupt may still be
+            # pending; once we are stopping, no later signal may turn exit 0 into a crash
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
             if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()
