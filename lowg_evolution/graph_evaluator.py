@@ -87,6 +87,10 @@ class GraphEvaluator:
             'controller': controller_command(first)}, log_dir=self._dir / 'logs')
         try:
             self.graph.start()
+            if not self.graph.wait_ready(startup_timeout_s):
+                from lowg_rover_sim.cli import GraphError
+
+                raise GraphError(f'the graph did not come up:\n{self.graph.describe()}')
             self.client = EvolutionClient(timeout_s=timeout_s, describe=self.graph.describe)
             self.client.wait_for_graph(startup_timeout_s,
                                        alive=lambda: not self.graph.exited())

@@ -86,6 +86,21 @@ class Graph:
             return ''
         return '\n'.join(path.read_text(errors='replace').splitlines()[-lines:])
 
+    def wait_ready(self, timeout_s: float = 60.0, marker: str = 'ready') -> bool:
+        """Wait until every process has logged ``marker`` (the nodes log '... ready' once
+        they spin). Service discovery alone can be fooled by the stale entries of nodes
+        that died a moment ago. False if a process exits or the time runs out."""
+        if self.log_dir is None:
+            return True
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self.exited():
+                return False
+            if all(marker in self.log_tail(name, 50) for name in self.processes):
+                return True
+            time.sleep(0.05)
+        return False
+
     def describe(self) -> str:
         """One line per process: running or its exit status, with its log's last lines."""
         parts = []

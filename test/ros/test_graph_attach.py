@@ -28,6 +28,7 @@ def test_evolution_attaches_to_a_running_graph(tmp_path):
                     log_dir=tmp_path / 'logs')
     running.start()
     try:
+        assert running.wait_ready(60.0), running.describe()
         with GraphEvaluator(TASK, policy, steps=STEPS, timeout_s=20.0,
                             attach=True) as attached:
             through_ros = attached.evaluate(genomes, SEEDS)

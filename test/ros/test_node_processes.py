@@ -17,6 +17,7 @@ pytestmark = pytest.mark.ros
 
 
 def _wait_up(graph, names=('sim', 'controller'), timeout_s=30.0):
+    assert graph.wait_ready(timeout_s), graph.describe()
     client = EvolutionClient(timeout_s=timeout_s, describe=graph.describe)
     try:
         if 'controller' in names:
