@@ -50,16 +50,14 @@ def load_genome_for_task(path, task: str | None):
     return record, policy, task
 
 
-def run_gait(policy, genome: np.ndarray, task: str, steps: int, seed: int) -> Gait:
+def gait_steps(policy, genome: np.ndarray, task: str, steps: int, seed: int):
     """Run ``genome`` on ``task`` for up to ``steps`` control steps from episode seed
-    ``seed``; the same loop as headless evaluation, with telemetry taken each step."""
+    ``seed`` (the same loop as headless evaluation); after each step yield
+    ``(env, efforts (act_dim,), reward, terminated)``. Ends with the episode."""
     from lowg_rover_sim.vec_env import make_vec
 
     if steps < 1:
         raise UserError(f'--steps must be >= 1, got {steps}')
-    if task not in ROVER_TASKS + VARIANT_TASKS:
-        raise UserError(f'bags are recorded for the rover tasks only '
-                        f'({", ".join(ROVER_TASKS + VARIANT_TASKS)}), not {task!r}')
     env = make_vec(task, 1, num_threads=1, autoreset=False)
     try:
         spec = env.task
@@ -70,22 +68,32 @@ def run_gait(policy, genome: np.ndarray, task: str, steps: int, seed: int) -> Ga
         obs, _ = env.reset(seed=[int(seed)])
         params = policy.unpack(np.asarray(genome, dtype=np.float64)[None])
         state = policy.initial_state(1, 1)
-        frames, total, ended, fell = [], 0.0, False, False
         for _ in range(steps):
             action, state = policy.step(params, state, obs.reshape(1, 1, -1))
             action = np.asarray(action, dtype=np.float64).reshape(1, -1)
             efforts = spec.action_to_effort(action)
             obs, reward, terminated, _, info = env.step(action)
             if not info['active'][0]:
-                break
-            total += float(reward[0])
-            frames.append(telemetry_from_env(env, 0, efforts[0]))
+                return
+            yield env, efforts[0], float(reward[0]), bool(terminated[0])
             if env.episode_done[0]:
-                ended, fell = True, bool(terminated[0])
-                break
-        return Gait(frames, total, ended, fell, task, int(seed))
+                return
     finally:
         env.close()
+
+
+def run_gait(policy, genome: np.ndarray, task: str, steps: int, seed: int) -> Gait:
+    """Run ``genome`` on a rover ``task`` (see :func:`gait_steps`), with telemetry taken
+    each step."""
+    if task not in ROVER_TASKS + VARIANT_TASKS:
+        raise UserError(f'bags are recorded for the rover tasks only '
+                        f'({", ".join(ROVER_TASKS + VARIANT_TASKS)}), not {task!r}')
+    frames, total, ended, fell = [], 0.0, False, False
+    for env, efforts, reward, terminated in gait_steps(policy, genome, task, steps, seed):
+        total += reward
+        frames.append(telemetry_from_env(env, 0, efforts))
+        ended, fell = bool(env.episode_done[0]), terminated
+    return Gait(frames, total, ended, fell, task, int(seed))
 
 
 def robot_description_for(task: str) -> str:

@@ -220,33 +220,11 @@ def qpos_from_bag(task, bag) -> np.ndarray:
 
 def qpos_from_genome(genome_path, task_name: str | None, steps: int, seed: int):
     """Run a genome headless (as lowg-record does) and return (task name, (T, nq) qpos)."""
-    from lowg_rover_sim.record import load_genome_for_task
-    from lowg_rover_sim.vec_env import make_vec
+    from lowg_rover_sim.record import gait_steps, load_genome_for_task
 
     record, policy, task_name = load_genome_for_task(genome_path, task_name)
-    if steps < 1:
-        raise UserError(f'--steps must be >= 1, got {steps}')
-    env = make_vec(task_name, 1, num_threads=1, autoreset=False)
-    try:
-        spec = env.task
-        if (spec.obs_dim, spec.act_dim) != (policy.obs_dim, policy.act_dim):
-            raise UserError(
-                f"the genome's controller is built for observation {policy.obs_dim} / action "
-                f'{policy.act_dim}, task {task_name!r} has {spec.obs_dim} / {spec.act_dim}')
-        obs, _ = env.reset(seed=[int(seed)])
-        params = policy.unpack(np.asarray(record.genome, dtype=np.float64)[None])
-        state = policy.initial_state(1, 1)
-        frames = []
-        for _ in range(steps):
-            action, state = policy.step(params, state, obs.reshape(1, 1, -1))
-            obs, _, _, _, info = env.step(np.asarray(action, np.float64).reshape(1, -1))
-            if not info['active'][0]:
-                break
-            frames.append(env.buffers.qpos[0].copy())
-            if env.episode_done[0]:
-                break
-    finally:
-        env.close()
+    frames = [env.buffers.qpos[0].copy()
+              for env, *_ in gait_steps(policy, record.genome, task_name, steps, seed)]
     return task_name, np.array(frames)
 
 

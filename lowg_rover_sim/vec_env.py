@@ -202,29 +202,30 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         b.qpos[mask] = state[mask, 1:1 + nq]
         b.qvel[mask] = state[mask, 1 + nq:]
 
+    def _start_from(self, i: int, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Start a new episode of environment ``i`` in state (qpos, qvel), as Gymnasium's
+        ``set_state`` does (reset, set, ``mj_forward``), and copy its state out."""
+        m, b = self.model, self._buf
+        d = self._scratch if self._use_rollout else self._datas[i]
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = qpos
+        d.qvel[:] = qvel
+        mujoco.mj_forward(m, d)
+        b.qpos[i], b.qvel[i], b.sensordata[i] = d.qpos, d.qvel, d.sensordata
+        b.main_xpos[i] = d.qpos[:3] if self._use_rollout else d.xpos[self.task.main_body]
+        b.time_s[i] = d.time
+        if b.cfrc_ext is not None:
+            b.cfrc_ext[i] = d.cfrc_ext
+        if self._use_rollout:
+            mujoco.mj_getState(m, d, self._state[i], FULL_PHYSICS)
+            b.sensor_max[i] = d.sensordata
+        self._steps[i] = 0
+        self._done[i] = False
+        self._pending_reset[i] = False
+
     def _reset_rows(self, rows) -> None:
-        m, b, main = self.model, self._buf, self.task.main_body
         for i in rows:
-            d = self._scratch if self._use_rollout else self._datas[i]
-            mujoco.mj_resetData(m, d)
-            qpos, qvel = self.task.initial_state(self._rngs[i], self.reset_noise_scale)
-            d.qpos[:] = qpos
-            d.qvel[:] = qvel
-            mujoco.mj_forward(m, d)
-            if b.cfrc_ext is not None:
-                b.cfrc_ext[i] = d.cfrc_ext
-            b.qpos[i] = d.qpos
-            b.qvel[i] = d.qvel
-            b.sensordata[i] = d.sensordata
-            b.main_xpos[i] = d.xpos[main]
-            b.time_s[i] = d.time
-            if self._use_rollout:
-                mujoco.mj_getState(m, d, self._state[i], FULL_PHYSICS)
-                b.main_xpos[i] = d.qpos[:3]
-                b.sensor_max[i] = d.sensordata
-        self._steps[rows] = 0
-        self._done[rows] = False
-        self._pending_reset[rows] = False
+            self._start_from(i, *self.task.initial_state(self._rngs[i], self.reset_noise_scale))
 
     # -- Gymnasium API -------------------------------------------------------------------
     def reset(self, *, seed=None, options=None):
@@ -320,24 +321,8 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
     def set_state(self, index: int, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
         """Put environment ``index`` in state (qpos, qvel), as Gymnasium's ``set_state``
         does (then ``mj_forward``); returns its observation. The episode clock restarts."""
-        m, b = self.model, self._buf
-        d = self._scratch if self._use_rollout else self._datas[index]
-        mujoco.mj_resetData(m, d)
-        d.qpos[:] = qpos
-        d.qvel[:] = qvel
-        mujoco.mj_forward(m, d)
-        b.qpos[index], b.qvel[index], b.sensordata[index] = d.qpos, d.qvel, d.sensordata
-        b.main_xpos[index] = d.qpos[:3] if self._use_rollout else d.xpos[self.task.main_body]
-        b.time_s[index] = d.time
-        if b.cfrc_ext is not None:
-            b.cfrc_ext[index] = d.cfrc_ext
-        if self._use_rollout:
-            mujoco.mj_getState(m, d, self._state[index], FULL_PHYSICS)
-            b.sensor_max[index] = d.sensordata
-        self._steps[index] = 0
-        self._done[index] = False
-        self._pending_reset[index] = False
-        return self.task.observe(b, slice(index, index + 1))[0]
+        self._start_from(index, qpos, qvel)
+        return self.task.observe(self._buf, slice(index, index + 1))[0]
 
     @property
     def buffers(self) -> StepBuffers:
