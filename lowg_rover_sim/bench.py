@@ -16,7 +16,8 @@ each figure is the best of its rounds, so that a slow moment hits both alike.
 
 The rover's single-thread rate is also reported beside Ant-v5's, measured in the same run
 (``--no-compare`` skips that). With ``--controller ARCH`` the time of one batched policy
-step at the same batch is printed beside the time of one physics control step.
+step at the same batch is printed beside the time of one physics control step (the
+median step of each round, the best of the rounds, like the other figures).
 The last line is one JSON object (``--json``).
 """
 import argparse
@@ -111,10 +112,13 @@ def main(argv=None) -> int:
         raise ValueError('--envs, --threads and --rounds must be >= 1 and --steps >= 2')
     rate, controls, env = measure_env(args.task, args.envs, args.threads, args.steps, args.seed)
     mj_rate = single_thread_mj_step_rate(args.task, args.envs, controls, args.seed)
+    policy_s = time_controller(args.controller, env, args.envs) if args.controller else None
     for _ in range(args.rounds - 1):
         rate = max(rate, time_env(env, controls, args.seed))
         mj_rate = max(mj_rate, single_thread_mj_step_rate(args.task, args.envs, controls,
                                                           args.seed))
+        if policy_s is not None:
+            policy_s = min(policy_s, time_controller(args.controller, env, args.envs))
     fs = env.task.frame_skip
     limit = args.threads * mj_rate / fs
     result = {
@@ -129,7 +133,6 @@ def main(argv=None) -> int:
           f'{args.envs}; physics limit {limit:,.0f} ({args.threads} x {mj_rate:,.0f} mj_step/s '
           f'/ {fs}); ratio {rate / limit:.3f}')
     if args.controller:
-        policy_s = time_controller(args.controller, env, args.envs)
         if policy_s is not None:
             physics_s = args.envs / rate
             result.update(controller=args.controller, controller_step_s=policy_s,

@@ -100,6 +100,24 @@ class Task:
         raise NotImplementedError
 
 
+def _copy_plan(parts):
+    """Observation columns as (obs columns, source, source columns) copies, each a slice
+    where the addresses run consecutively (a slice copy is a view; a fancy index is not).
+
+    ``parts``: (source, addresses) in observation order; addresses an int array or a
+    slice."""
+    plan, column = [], 0
+    for source, addresses in parts:
+        if isinstance(addresses, slice):
+            addresses = np.arange(addresses.start, addresses.stop)
+        runs = np.split(addresses, np.flatnonzero(np.diff(addresses) != 1) + 1)
+        for run in runs:
+            plan.append((slice(column, column + run.size), source,
+                         slice(int(run[0]), int(run[-1]) + 1)))
+            column += run.size
+    return tuple(plan)
+
+
 class RoverTask(Task):
     """The rover on flat ground in a low-gravity world (thesis 1.1, 4.5).
 
@@ -148,6 +166,10 @@ class RoverTask(Task):
         self.default_reset_noise_scale = sim.reset_noise_scale
         self._init_qpos = self.model.qpos0.copy()
         self._init_qpos[2] = sim.spawn_height_m
+        self._obs_plan = _copy_plan([
+            ('qpos', self.index.leg_qpos), ('qvel', self.index.joint_qvel),
+            ('sensors', self.index.imu_quat), ('sensors', self.index.imu_gyro),
+            ('sensors', self.index.imu_accel)])
 
     @property
     def effort_limits(self):
@@ -164,10 +186,11 @@ class RoverTask(Task):
         return qpos, qvel
 
     def observe(self, buf, rows=slice(None)):
-        i = self.index
-        s = buf.sensordata[rows]
-        return np.concatenate([buf.qpos[rows][:, i.leg_qpos], buf.qvel[rows][:, i.joint_qvel],
-                               s[:, i.imu_quat], s[:, i.imu_gyro], s[:, i.imu_accel]], axis=1)
+        qpos, qvel, sensors = buf.qpos[rows], buf.qvel[rows], buf.sensordata[rows]
+        obs = np.empty((qpos.shape[0], self.obs_dim))
+        for column, source, index in self._obs_plan:
+            obs[:, column] = {'qpos': qpos, 'qvel': qvel, 'sensors': sensors}[source][:, index]
+        return obs
 
     def reward(self, buf, x_before, actions):
         world, i = self.world, self.index

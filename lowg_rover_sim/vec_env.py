@@ -38,6 +38,11 @@ TIME_QPOS_QVEL = int(mujoco.mjtState.mjSTATE_TIME.value | mujoco.mjtState.mjSTAT
                      | mujoco.mjtState.mjSTATE_QVEL.value)
 
 
+#: rollout work units per thread and batch: the threads finish a step within one small
+#: chunk of each other (rollout's default, 10, left one thread idle for up to 5% of a step)
+ROLLOUT_CHUNKS_PER_THREAD = 24
+
+
 def default_threads() -> int:
     """The CPU cores this process may use."""
     try:
@@ -101,7 +106,10 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
 
             self._nstate = mujoco.mj_stateSize(self.model, FULL_PHYSICS)
             self._state = np.zeros((self.num_envs, self._nstate))
-            self._rollout = rollout.Rollout(nthread=self.num_threads)
+            # one thread: rollout runs in the calling thread (a one-thread pool would add a
+            # hand-off and a wake-up to every step)
+            self._rollout = rollout.Rollout(nthread=self.num_threads if self.num_threads > 1
+                                            else 0)
             self._thread_datas = [mujoco.MjData(self.model) for _ in range(self.num_threads)]
             fs, nu = task.frame_skip, self.model.nu
             # rollout's own argument checks and allocations cost as much as the physics of
@@ -113,8 +121,15 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
             self._scratch = mujoco.MjData(self.model)
             self._datas = None
             nq, nv = self.model.nq, self.model.nv
-            self._qpos_cols = slice(1, 1 + nq)
-            self._qvel_cols = slice(1 + nq, 1 + nq + nv)
+            # the buffers' time, qpos and qvel are views of the stored states (layout
+            # [time, qpos, qvel] for this model: no act, mocap or plugin state), so a
+            # step copies each state once
+            if self._nstate != 1 + nq + nv:
+                raise RuntimeError(f'rover state has {self._nstate} numbers, expected '
+                                   f'time + qpos + qvel = {1 + nq + nv}')
+            b = self._buf
+            b.time_s, b.qpos = self._state[:, 0], self._state[:, 1:1 + nq]
+            b.qvel, b.main_xpos = self._state[:, 1 + nq:], self._state[:, 1:4]
         else:
             self._datas = [mujoco.MjData(self.model) for _ in range(self.num_envs)]
             self._py_state = np.zeros((self.num_envs, 1 + self.model.nq + self.model.nv))
@@ -173,16 +188,16 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         t0 = time.perf_counter()
         self._rollout.rollout(self._model_list[:n], self._thread_datas, state, ctrl,
                               control_spec=CTRL, skip_checks=True, nstep=fs,
-                              state=out_state, sensordata=out_sensors)
+                              state=out_state, sensordata=out_sensors,
+                              chunk_size=max(1, n // (ROLLOUT_CHUNKS_PER_THREAD
+                                                      * max(1, self.num_threads))))
         self.physics_seconds += time.perf_counter() - t0
-        last = out_state[:, -1]
-        self._state[rows] = last
-        b.qpos[rows] = last[:, self._qpos_cols]
-        b.qvel[rows] = last[:, self._qvel_cols]
-        b.time_s[rows] = last[:, 0]
-        b.main_xpos[rows] = last[:, self._qpos_cols][:, :3]
+        self._state[rows] = out_state[:, -1]  # also the buffers' time, qpos and qvel
         b.sensordata[rows] = out_sensors[:, -1]
-        b.sensor_max[rows] = out_sensors.max(axis=1)
+        peak = out_sensors[:, 0].copy()
+        for k in range(1, fs):  # elementwise, much faster than a reduce over this axis
+            np.maximum(peak, out_sensors[:, k], out=peak)
+        b.sensor_max[rows] = peak
 
     def _run_physics(self, mask: np.ndarray) -> None:
         if not mask.any():
@@ -211,14 +226,15 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         d.qpos[:] = qpos
         d.qvel[:] = qvel
         mujoco.mj_forward(m, d)
-        b.qpos[i], b.qvel[i], b.sensordata[i] = d.qpos, d.qvel, d.sensordata
-        b.main_xpos[i] = d.qpos[:3] if self._use_rollout else d.xpos[self.task.main_body]
-        b.time_s[i] = d.time
-        if b.cfrc_ext is not None:
-            b.cfrc_ext[i] = d.cfrc_ext
-        if self._use_rollout:
+        b.sensordata[i] = d.sensordata
+        if self._use_rollout:  # time, qpos, qvel and main_xpos are views of the state
             mujoco.mj_getState(m, d, self._state[i], FULL_PHYSICS)
             b.sensor_max[i] = d.sensordata
+        else:
+            b.qpos[i], b.qvel[i], b.time_s[i] = d.qpos, d.qvel, d.time
+            b.main_xpos[i] = d.xpos[self.task.main_body]
+        if b.cfrc_ext is not None:
+            b.cfrc_ext[i] = d.cfrc_ext
         self._steps[i] = 0
         self._done[i] = False
         self._pending_reset[i] = False
@@ -291,8 +307,9 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
 
         safe_actions = np.where(finite[:, None], actions, 0.0)
         terms, terminated = self.task.reward(self._buf, x_before, safe_actions)
-        state_ok = (np.isfinite(self._buf.qpos).all(axis=1)
-                    & np.isfinite(self._buf.qvel).all(axis=1)
+        # a row sum is finite exactly when every number is (or when one is beyond any
+        # physical value, an instability too): one pass instead of two
+        state_ok = (np.isfinite(self._buf.qpos.sum(axis=1) + self._buf.qvel.sum(axis=1))
                     & (np.abs(self._buf.time_s - self._steps * self._step_time_s)
                        < 0.5 * self.model.opt.timestep))
         failure = live & ~(finite & state_ok)

@@ -17,10 +17,13 @@ initialisation range. Spikes are punctual and binary (thesis 2.3.1, "Spike shape
 """
 from __future__ import annotations
 
+import importlib.util
+from types import SimpleNamespace
 from typing import Mapping
 
 import numpy as np
 
+from .layers import spike_linear
 from .scratch import scratch
 
 State = dict[str, np.ndarray]
@@ -92,6 +95,9 @@ class NeuronModel:
     name = ''
     param_names: tuple[str, ...] = ()
     state_names: tuple[str, ...] = ()
+    #: whether ``step`` is as fast with ``(P, 1, n)`` parameters as with ``(P, E, n)`` ones
+    #: (the networks then skip materialising them per episode row)
+    reads_params_unexpanded = False
 
     def __init__(self, settings: Mapping):
         self.settings = dict(settings)
@@ -116,6 +122,13 @@ class NeuronModel:
         """
         raise NotImplementedError
 
+    def step_from_spikes(self, state: State, spikes: list[np.ndarray], weight: np.ndarray,
+                         params: Params):
+        """:meth:`step` with ``current = concat(spikes) @ weight``: ``spikes`` one to three
+        bool ``(P, E, K_i)`` arrays, ``weight (P, sum K_i, N)`` (see
+        :func:`layers.spike_linear`). Models may fuse the two; the bits are the same."""
+        return self.step(state, spike_linear(spikes, weight), params)
+
     def clip_params(self, name: str, values: np.ndarray) -> np.ndarray:
         """Map raw genes of parameter ``name`` into its bounds (clip)."""
         low, high = self.param_bounds[name]
@@ -133,6 +146,7 @@ class BerlandNeuron(NeuronModel):
     name = 'berland'
     param_names = ('a', 'b', 'c')
     state_names = ('m', 't')
+    reads_params_unexpanded = importlib.util.find_spec('numba') is not None  # the kernels
 
     def initial_state(self, shape) -> State:
         return {
@@ -141,62 +155,139 @@ class BerlandNeuron(NeuronModel):
         }
 
     def step(self, state, current, params):
-        arrays = (state['m'], state['t'], current, params['a'], params['b'], params['c'])
-        if berland_kernel() is not None and all(
-                x.shape == current.shape and x.dtype == np.float64 for x in arrays):
-            m, t, spikes = berland_step_fused(*arrays)
+        m, t, a, b, c = state['m'], state['t'], params['a'], params['b'], params['c']
+        if _fusable(current, m, t, a, b, c):
+            m, t, spikes = berland_step_fused(m, t, current, a, b, c)
         else:
-            m, t, spikes = berland_step(*arrays)
+            m, t, spikes = berland_step(m, t, current, a, b, c)
         return {'m': m, 't': t}, spikes
 
+    def step_from_spikes(self, state, spikes, weight, params):
+        m, t, a, b, c = state['m'], state['t'], params['a'], params['b'], params['c']
+        if len(spikes) > 3 or not _fusable(m, m, t, a, b, c):
+            return super().step_from_spikes(state, spikes, weight, params)
+        shape = m.shape
+        new_m, new_t = np.empty(shape), np.empty(shape)
+        fired = np.empty(shape, dtype=bool)
+        inputs = [np.ascontiguousarray(x, dtype=bool) for x in spikes]
+        inputs += [np.zeros(shape[:2] + (0,), dtype=bool)] * (3 - len(inputs))
+        berland_kernels().layer(*inputs, np.ascontiguousarray(weight), m, t, a, b, c,
+                                new_m, new_t, fired, scratch('berland.current', shape[1:]))
+        return {'m': new_m, 't': new_t}, fired
 
-def _make_berland_kernel():
+
+def _fusable(current, m, t, a, b, c) -> bool:
+    """Whether the compiled kernels take these arrays: numba present, float64, C-contiguous,
+    ``current``, ``m``, ``t`` of one ``(P, E, N)`` shape, ``a``, ``b``, ``c`` of
+    ``(P, 1, N)`` or ``(P, E, N)``."""
+    if berland_kernels() is None or np.ndim(current) != 3:
+        return False
+    shape = current.shape
+    for x in (current, m, t, a, b, c):
+        if not (isinstance(x, np.ndarray) and x.dtype == np.float64 and x.flags.c_contiguous):
+            return False
+    return (m.shape == t.shape == shape
+            and all(x.shape in (shape, (shape[0], 1, shape[2])) for x in (a, b, c)))
+
+
+def _make_berland_kernels():
     try:
         import numba
     except ImportError:  # numpy only: same results, slower
         return None
 
-    @numba.njit(cache=True, nogil=True)
-    def kernel(m, t, current, a, b, c, new_m, new_t, spikes):
-        for i in range(m.size):
-            feed = m[i] + current[i]
-            if feed >= t[i]:
-                spikes[i] = True
-                threshold = t[i] + b[i] * feed
-                new_m[i] = 0.0
-            else:
-                spikes[i] = False
-                memory = a[i] * feed
-                threshold = t[i] + b[i] * memory
-                new_m[i] = memory
-            new_t[i] = threshold + (c[i] - threshold) * b[i] / 2
-    return kernel
+    @numba.njit(cache=True, nogil=True, boundscheck=False, inline='always')
+    def update(m, t, current, a, b, c):
+        """berland_step for one neuron: (new m, new t, spike); the same operations."""
+        feed = m + current
+        if feed >= t:
+            threshold = t + b * feed
+            return 0.0, threshold + (c - threshold) * b / 2, True
+        memory = a * feed
+        threshold = t + b * memory
+        return memory, threshold + (c - threshold) * b / 2, False
+
+    @numba.njit(cache=True, nogil=True, boundscheck=False)
+    def neurons(m, t, current, a, b, c, new_m, new_t, spikes):
+        """(P, E, N) state and current; (P, 1 or E, N) parameters."""
+        population, episodes, size = m.shape
+        per_row = a.shape[1] > 1
+        for p in range(population):
+            for e in range(episodes):
+                r = e if per_row else 0
+                for j in range(size):
+                    new_m[p, e, j], new_t[p, e, j], spikes[p, e, j] = update(
+                        m[p, e, j], t[p, e, j], current[p, e, j], a[p, r, j], b[p, r, j],
+                        c[p, r, j])
+
+    @numba.njit(cache=True, nogil=True, boundscheck=False)
+    def layer(sa, sb, sc, weight, m, t, a, b, c, new_m, new_t, spikes, current):
+        """Neurons fed by binary spikes: current = concat(sa, sb, sc) @ weight, summed row
+        by row in input order (as spike_linear), then the update. ``current``: (E, N)
+        scratch. The weight row of an input is read once per individual, for all its
+        episodes."""
+        population, episodes, size = m.shape
+        ka, kb, kc = sa.shape[2], sb.shape[2], sc.shape[2]
+        per_row = a.shape[1] > 1
+        for p in range(population):
+            current[:, :] = 0.0
+            for k in range(ka):
+                for e in range(episodes):
+                    if sa[p, e, k]:
+                        for j in range(size):
+                            current[e, j] += weight[p, k, j]
+            for k in range(kb):
+                for e in range(episodes):
+                    if sb[p, e, k]:
+                        for j in range(size):
+                            current[e, j] += weight[p, ka + k, j]
+            for k in range(kc):
+                for e in range(episodes):
+                    if sc[p, e, k]:
+                        for j in range(size):
+                            current[e, j] += weight[p, ka + kb + k, j]
+            for e in range(episodes):
+                r = e if per_row else 0
+                for j in range(size):
+                    new_m[p, e, j], new_t[p, e, j], spikes[p, e, j] = update(
+                        m[p, e, j], t[p, e, j], current[e, j], a[p, r, j], b[p, r, j],
+                        c[p, r, j])
+
+    return SimpleNamespace(neurons=neurons, layer=layer)
 
 
-_KERNEL = []
+_KERNELS = []
+
+
+def berland_kernels():
+    """The compiled kernels (``.neurons``, ``.layer``), or None without numba; imported
+    and compiled on first use (so that importing this package stays fast and numba-free
+    until a network steps)."""
+    if not _KERNELS:
+        _KERNELS.append(_make_berland_kernels())
+    return _KERNELS[0]
 
 
 def berland_kernel():
-    """The compiled kernel, or None without numba; imported and compiled on first use
-    (so that importing this package stays fast and numba-free until a network steps)."""
-    if not _KERNEL:
-        _KERNEL.append(_make_berland_kernel())
-    return _KERNEL[0]
+    """The compiled neuron-update kernel, or None without numba."""
+    kernels = berland_kernels()
+    return None if kernels is None else kernels.neurons
 
 
 def berland_step_fused(m, t, current, a, b, c):
-    """:func:`berland_step` in one compiled pass (numba), for float64 arrays of one shape.
+    """:func:`berland_step` in one compiled pass (numba). ``m``, ``t``, ``current``:
+    float64 ``(P, E, N)``; ``a``, ``b``, ``c``: ``(P, 1, N)`` (read in place, not
+    expanded) or ``(P, E, N)``.
 
     The same operations in the same order as the literal rule, so bit-identical to
-    :func:`berland_step` (tested), about 7x faster on the SNN's layers.
+    :func:`berland_step` (tested).
     """
-    arrays = [np.ascontiguousarray(x).ravel() for x in (m, t, current, a, b, c)]
-    new_m = np.empty_like(arrays[0])
-    new_t = np.empty_like(arrays[0])
-    spikes = np.empty(arrays[0].shape, dtype=bool)
-    berland_kernel()(*arrays, new_m, new_t, spikes)
-    shape = np.shape(current)
-    return new_m.reshape(shape), new_t.reshape(shape), spikes.reshape(shape)
+    m, t, current, a, b, c = (np.ascontiguousarray(x, dtype=np.float64)
+                              for x in (m, t, current, a, b, c))
+    new_m, new_t = np.empty(current.shape), np.empty(current.shape)
+    spikes = np.empty(current.shape, dtype=bool)
+    berland_kernels().neurons(m, t, current, a, b, c, new_m, new_t, spikes)
+    return new_m, new_t, spikes
 
 
 class IzhikevichNeuron(NeuronModel):

@@ -127,7 +127,9 @@ class Policy:
         population, episodes = obs.shape[:2]
         self._check_state(state, population, episodes)
         clip = self.config['common']['obs_clip']
-        obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=clip, neginf=-clip), -clip, clip)
+        obs = np.clip(obs, -clip, clip)  # +-inf -> +-clip; NaN stays NaN ...
+        if np.isnan(obs.sum()):
+            obs[np.isnan(obs)] = 0.0  # ... and becomes 0
         rows = padded_rows(episodes)
         if rows != episodes:  # fixed gemm block size, see layers.py
             filler = self._filler(population, rows - episodes)

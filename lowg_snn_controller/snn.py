@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from .genome import GeneBlock, weight_block
-from .layers import linear, preprocessor, spike_linear
+from .layers import linear, preprocessor
 from .network import Network
 from .neurons import make_neuron_model
 from .rnn import preprocessor_blocks
@@ -48,6 +48,10 @@ class SNNNetwork(Network):
         model_name = config['snn']['neuron_model']
         self.neuron = make_neuron_model(model_name, config['neurons'][model_name])
         super().__init__(obs_dim, act_dim, config)
+        if self.neuron.reads_params_unexpanded:
+            self.row_vectors = self.row_vectors - {
+                f'{layer}.{name}' for layer in self.layer_sizes
+                for name in self.neuron.param_names}
 
     @property
     def context_size(self) -> int:
@@ -102,24 +106,29 @@ class SNNNetwork(Network):
         state['l3.count'] = np.zeros((population, episodes, self.act_dim), dtype=np.int64)
         return state
 
-    def _spiking_layer(self, layer, current, params, state, new_state):
+    def _spiking_layer(self, layer, params, state, new_state, *, current=None, spikes=None):
+        """Step the neurons of ``layer`` with a dense ``current`` or with binary input
+        ``spikes`` through ``params[layer.weight]``; returns the layer's spikes."""
         neuron_state = {name: state[f'{layer}.{name}'] for name in self.neuron.state_names}
         neuron_params = {name: params[f'{layer}.{name}'] for name in self.neuron.param_names}
-        neuron_state, spikes = self.neuron.step(neuron_state, current, neuron_params)
+        if current is not None:
+            neuron_state, fired = self.neuron.step(neuron_state, current, neuron_params)
+        else:
+            neuron_state, fired = self.neuron.step_from_spikes(
+                neuron_state, spikes, params[f'{layer}.weight'], neuron_params)
         for name, value in neuron_state.items():
             new_state[f'{layer}.{name}'] = value
-        return spikes
+        return fired
 
     def step(self, params, state, obs):
         new_state = {}
         pre = preprocessor(obs, params)
-        spikes1 = self._spiking_layer(
-            'l1', linear(pre, params['l1.weight']), params, state, new_state)
-        current2 = spike_linear([spikes1, state['l2.spikes'], state['l3.spikes']],
-                                params['l2.weight'])
-        spikes2 = self._spiking_layer('l2', current2, params, state, new_state)
-        current3 = spike_linear([spikes2, state['l3.spikes']], params['l3.weight'])
-        spikes3 = self._spiking_layer('l3', current3, params, state, new_state)
+        spikes1 = self._spiking_layer('l1', params, state, new_state,
+                                      current=linear(pre, params['l1.weight']))
+        spikes2 = self._spiking_layer('l2', params, state, new_state,
+                                      spikes=[spikes1, state['l2.spikes'], state['l3.spikes']])
+        spikes3 = self._spiking_layer('l3', params, state, new_state,
+                                      spikes=[spikes2, state['l3.spikes']])
         # spike train of the last N steps (oldest first) and its running spike count
         train = state['l3.train']
         count = state['l3.count'] + spikes3

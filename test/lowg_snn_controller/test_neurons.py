@@ -110,3 +110,28 @@ def test_fused_berland_kernel_is_bit_identical_to_berland_step():
                          berland_step(m, t, current, a, b, c)):
         np.testing.assert_array_equal(got, want)
     assert berland_step_fused(m, t, current, a, b, c)[2].any()
+
+
+def test_fused_spiking_layer_is_bit_identical_to_spike_sum_then_berland_step():
+    from lowg_snn_controller.layers import linear
+    from lowg_snn_controller.neurons import berland_kernels
+
+    if berland_kernels() is None:
+        pytest.skip('numba is not installed: the numpy path is the only one')
+    rng = np.random.default_rng(9)
+    P, E, sizes, n = 5, 16, (35, 70, 13), 70
+    spikes = [rng.random((P, E, k)) < rate for k, rate in zip(sizes, (0.3, 0.1, 0.5))]
+    weight = rng.normal(size=(P, sum(sizes), n))
+    state = {'m': rng.normal(size=(P, E, n)), 't': rng.uniform(-0.5, 2.0, (P, E, n))}
+    state['m'].flat[::97] = np.inf
+    params = {'a': rng.uniform(0, 1, (P, 1, n)), 'b': rng.uniform(0, 1, (P, 1, n)),
+              'c': rng.uniform(0.05, 4, (P, 1, n))}
+    neuron = make_neuron_model('berland', DEFAULTS['neurons']['berland'])
+    got_state, got_spikes = neuron.step_from_spikes(state, spikes, weight, params)
+    current = linear(np.concatenate(spikes, axis=2, dtype=np.float64), weight)
+    m, t, fired = berland_step(state['m'], state['t'], current, params['a'], params['b'],
+                               params['c'])
+    np.testing.assert_array_equal(got_state['m'], m)
+    np.testing.assert_array_equal(got_state['t'], t)
+    np.testing.assert_array_equal(got_spikes, fired)
+    assert fired.any() and not fired.all()
