@@ -10,7 +10,12 @@ reports the environment steps per second the evaluation reached and, measured in
 same run, ``lowg-bench``'s batched env steps per second (1500 environments, open-loop
 controls), and their ratio; the two drive different gaits, so the physics costs differ:
 ``physics_share_of_evolution_wall`` says which part of the run was physics (the rest:
-the controllers, the optimizer, files). The last line is JSON.
+the controllers, the optimizer, files). The rover standing on four legs costs more
+physics per step than the benchmark's open-loop gait (more contacts), so the fair
+yardstick is the physics limit of the same episodes: the first generation is evaluated
+again on one thread, timing only the physics calls, and
+``evaluation_to_same_episode_physics_limit`` compares the first generation's evaluation
+rate with ``threads`` times that rate. The last line is JSON.
 """
 import argparse
 import json
@@ -24,6 +29,23 @@ from lowg_evolution.evolution import Evolution
 from lowg_evolution.run_config import load_run_config
 from lowg_rover_sim.bench import measure_env, single_thread_mj_step_rate
 from lowg_rover_sim.resources import resource_path
+
+
+def same_episode_physics_limit(config, evolution, threads: int) -> float:
+    """``threads`` x the one-thread physics rate of the first generation's episodes (the
+    same genomes and seeds, from a fresh optimizer with the run's seed), in env steps/s."""
+    from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
+    from lowg_evolution.evolution import PURPOSE_EVALUATION
+
+    population = evolution._make_optimizer().ask()
+    seeds = episode_seeds(config.seed, 0, config.episodes, PURPOSE_EVALUATION)
+    evaluator = BatchEvaluator(config.task, evolution.policy, threads=1,
+                               reset_noise_scale=config.reset_noise_scale)
+    evaluator.evaluate(population, seeds)
+    frame_skip = next(iter(evaluator._envs.values())).task.frame_skip
+    rate = evaluator.mj_steps / evaluator.physics_seconds / frame_skip
+    evaluator.close()
+    return threads * rate
 
 
 def main(argv=None) -> int:
@@ -49,6 +71,8 @@ def main(argv=None) -> int:
     steps = np.diff([0] + [int(r['env_steps']) for r in rows])
     per_generation = float(walls.mean())
     eval_rate = float(steps.sum() / walls.sum())
+    first_rate = float(steps[0] / walls[0])
+    same_limit = same_episode_physics_limit(config, evolution, args.threads)
     bench_rate, controls, env = measure_env(args.task, 1500, args.threads, 40, 0)
     env.close()
     mj_rate = single_thread_mj_step_rate(args.task, 1500, controls, 0)
@@ -63,11 +87,16 @@ def main(argv=None) -> int:
         'physics_limit_steps_per_s': round(limit, 1),
         'evaluation_to_physics_limit': round(eval_rate / limit, 3),
         'physics_share_of_evolution_wall': round(physics_share, 3),
+        'first_generation_env_steps_per_s': round(first_rate, 1),
+        'same_episode_physics_limit_steps_per_s': round(same_limit, 1),
+        'evaluation_to_same_episode_physics_limit': round(first_rate / same_limit, 3),
         'mean_episode_steps': round(float(steps.sum()) / (len(rows) * 100 * 15), 1),
         'total_wall_s': round(time.perf_counter() - t0, 1),
     }
     print(f'{per_generation:.1f} s per generation ({eval_rate:,.0f} env steps/s, '
-          f'{result["evaluation_to_bench"]:.0%} of lowg-bench\'s {bench_rate:,.0f}); '
+          f'{result["evaluation_to_bench"]:.0%} of lowg-bench\'s {bench_rate:,.0f}, '
+          f'{result["evaluation_to_same_episode_physics_limit"]:.0%} of the physics limit '
+          f'of the same episodes); '
           f'one epoch (100 generations + re-test) ~ {result["epoch_estimate_min"]} min')
     print(json.dumps(result))
     return 0

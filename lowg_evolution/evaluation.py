@@ -101,6 +101,11 @@ class BatchEvaluator:
         """Wall seconds spent inside the physics calls so far (all batch sizes)."""
         return self._closed_physics_s + sum(e.physics_seconds for e in self._envs.values())
 
+    @property
+    def mj_steps(self) -> int:
+        """``mj_step`` calls made so far by the open environments."""
+        return sum(e.mj_steps for e in self._envs.values())
+
     def close(self):
         self._closed_physics_s = self.physics_seconds
         for env in self._envs.values():
