@@ -106,6 +106,7 @@ def _make_node_class():
     from std_srvs.srv import SetBool, Trigger
 
     from lowg_rover_sim.resources import resource_path
+    from lowg_rover_sim.rover_model import ACTUATED_JOINTS
     from lowg_rover_sim.telemetry import telemetry_from_env
     from lowg_rover_sim.vec_env import make_vec
 
@@ -182,8 +183,20 @@ def _make_node_class():
 
             self._result_dim = [MultiArrayDimension(label=RESULT_LABEL, size=5, stride=5)]
             self._msgs = (JointState, Imu, Clock, Odometry, Float64MultiArray)
-            self._transform = TransformStamped if TFMessage is not None else None
-            self._tf_message = TFMessage
+            self._joint_msg = JointState(name=list(ACTUATED_JOINTS))
+            self._imu_msg = Imu()
+            self._imu_msg.header.frame_id = 'base_link'
+            self._clock_msg = Clock()
+            self._odom_msg = Odometry(child_frame_id='base_link')
+            self._odom_msg.header.frame_id = 'odom'
+            if TFMessage is not None:
+                transform = TransformStamped(child_frame_id='base_link')
+                transform.header.frame_id = 'odom'
+                self._tf_msg = TFMessage(transforms=[transform])
+            # read every step: cached, and refreshed once a parameter change is accepted
+            self._publish_odom = bool(self.get_parameter('publish_odom').value)
+            self._max_steps = int(self.get_parameter('max_steps').value)
+            self.add_post_set_parameters_callback(self._parameters_changed)
             self.dropped_commands = 0
             self.ignored_commands = 0
             self.episode_id = 0
@@ -226,6 +239,13 @@ def _make_node_class():
                 if parameter.name == 'real_time_factor' and self._timer is not None:
                     self._make_timer(float(parameter.value))
             return SetParametersResult(successful=True)
+
+        def _parameters_changed(self, parameters):
+            for parameter in parameters:
+                if parameter.name == 'publish_odom':
+                    self._publish_odom = bool(parameter.value)
+                elif parameter.name == 'max_steps':
+                    self._max_steps = int(parameter.value)
 
         def _make_timer(self, factor: float | None = None):
             if self._timer is not None:
@@ -278,7 +298,7 @@ def _make_node_class():
             self._length += int(info['active'][0])
             self._failure |= bool(info['failure'][0])
             self._steps += 1
-            cap = self.get_parameter('max_steps').value or self.task.max_episode_steps
+            cap = self._max_steps or self.task.max_episode_steps
             if self.env.episode_done[0] or self._steps >= cap:
                 self._running = False
                 self._awaiting = False
@@ -297,19 +317,18 @@ def _make_node_class():
                                     f'{self._return:.6g}, {self._length} steps')
 
         def _publish_state(self):
-            JointState, Imu, Clock, Odometry, _ = self._msgs
+            """Publish the current instant: /joint_states and /imu first (what a lockstep
+            controller waits for), then /clock, /odom and /tf. The message objects are
+            made once and refilled (publish() serialises them at once)."""
             t = telemetry_from_env(self.env, 0, self._efforts)
             stamp = _time_msg(t.time_s)
             self._observation_stamp = f'{stamp.sec}.{stamp.nanosec:09d}'
-            joints = JointState()
+            joints, imu = self._joint_msg, self._imu_msg
             joints.header.stamp = stamp
-            joints.name = list(t.joint_names)
             joints.position = _doubles(t.joint_position)
             joints.velocity = _doubles(t.joint_velocity)
             joints.effort = _doubles(t.joint_effort)
-            imu = Imu()
             imu.header.stamp = stamp
-            imu.header.frame_id = 'base_link'
             o = imu.orientation
             o.x, o.y, o.z, o.w = (float(v) for v in t.imu_orientation_xyzw)
             g = imu.angular_velocity
@@ -318,13 +337,12 @@ def _make_node_class():
             a.x, a.y, a.z = (float(v) for v in t.imu_linear_acceleration)
             self._joint_pub.publish(joints)
             self._imu_pub.publish(imu)
-            self._clock_pub.publish(Clock(clock=stamp))
-            if not self.get_parameter('publish_odom').value:
+            self._clock_msg.clock = stamp
+            self._clock_pub.publish(self._clock_msg)
+            if not self._publish_odom:
                 return
-            odom = Odometry()
+            odom = self._odom_msg
             odom.header.stamp = stamp
-            odom.header.frame_id = 'odom'
-            odom.child_frame_id = 'base_link'
             p, q = odom.pose.pose.position, odom.pose.pose.orientation
             p.x, p.y, p.z = (float(v) for v in t.body_position)
             q.x, q.y, q.z, q.w = (float(v) for v in t.body_orientation_xyzw)
@@ -333,14 +351,13 @@ def _make_node_class():
             w.x, w.y, w.z = (float(x) for x in t.body_angular_velocity)
             self._odom_pub.publish(odom)
             if self._tf_pub is not None:
-                tf = self._transform()
-                tf.header = odom.header
-                tf.child_frame_id = 'base_link'
+                tf = self._tf_msg.transforms[0]
+                tf.header.stamp = stamp
                 tf.transform.translation.x = p.x
                 tf.transform.translation.y = p.y
                 tf.transform.translation.z = p.z
                 tf.transform.rotation = q
-                self._tf_pub.publish(self._tf_message(transforms=[tf]))
+                self._tf_pub.publish(self._tf_msg)
 
         # -- commands ------------------------------------------------------------------
         def _on_command(self, msg):

@@ -52,6 +52,7 @@ def _make_node_class():
     from lowg_rover_sim.tasks import make_task, RoverTask
     from lowg_rover_sim.telemetry import observation_from_telemetry
     from lowg_snn_controller.genome_file import GenomeFileError, load_genome
+    from lowg_snn_controller.layers import padded_rows
 
     joint_order = list(ACTUATED_JOINTS)
 
@@ -75,9 +76,17 @@ def _make_node_class():
                                  f'(obs {self.policy.obs_dim}, action {self.policy.act_dim});'
                                  ' the controller node drives the rover (35 / 13)')
             self.params = self.policy.unpack(record.genome[None, :])
-            self.state = self.policy.initial_state(1, 1)
+            # One real row, kept padded to a whole gemm block as BatchEvaluator does (rows
+            # are independent, so the padding changes nothing in row 0): the policy then
+            # never re-pads its state in a step.
+            self._rows = padded_rows(1)
+            self._obs = np.zeros((1, self._rows, self.policy.obs_dim))
+            self.state = self.policy.initial_state(1, self._rows)
             # compile (or load) the numba kernels now, not inside the first step's callback
-            self.policy.step(self.params, self.state, np.zeros((1, 1, self.policy.obs_dim)))
+            self.policy.step(self.params, self.state, self._obs)
+            self._command = Float64MultiArray()
+            self._command_dim = MultiArrayDimension(size=13, stride=13)
+            self._command.layout.dim = [self._command_dim]
             self._pending = None
             self._last_key = None
             self._joints = None
@@ -139,15 +148,13 @@ def _make_node_class():
                 self.get_logger().warn(f'observation skipped: {error}',
                                        throttle_duration_sec=1.0)
                 return
-            action, self.state = self.policy.step(self.params, self.state, obs[None, None])
-            efforts = self.task.action_to_effort(action[0])[0]
-            msg = Float64MultiArray()
-            data = array.array('d')
-            data.frombytes(efforts.tobytes())
-            msg.data = data
+            self._obs[0, 0] = obs
+            action, self.state = self.policy.step(self.params, self.state, self._obs)
+            efforts = self.task.action_to_effort(action[0, :1])[0]
+            msg = self._command  # reused: publish() serialises it at once
+            msg.data = array.array('d', efforts.tobytes())
             # which observation this answers, so a lockstep sim can drop a late answer
-            msg.layout.dim = [MultiArrayDimension(
-                label=f'efforts@{key[0]}.{key[1]:09d}', size=len(efforts), stride=len(efforts))]
+            self._command_dim.label = f'efforts@{key[0]}.{key[1]:09d}'
             try:
                 self._pub.publish(msg)
             except Exception:  # noqa: BLE001 - the context went away: we are shutting down
@@ -160,7 +167,7 @@ def _make_node_class():
             if self._pending is not None:
                 self.params, self._pending = self._pending, None
                 self.get_logger().info('new genome in use')
-            self.state = self.policy.initial_state(1, 1)
+            self.state = self.policy.initial_state(1, self._rows)
             self.episodes += 1
 
         @staticmethod
