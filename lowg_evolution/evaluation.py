@@ -42,59 +42,79 @@ class BatchEvaluator:
     """Evaluates (P, G) genomes on E episodes each, with a cached vector env per batch size.
 
     ``steps``: episode length cap (None = the task's, 1000 for the rover).
-    ``reset_noise_scale``: None = the task's default.
+    ``reset_noise_scale``: None = the task's default. ``pipelined``: overlap the
+    controllers of one half of the individuals with the physics of the other (see
+    :meth:`evaluate`; False: one batch, stepped then computed in turn).
     """
 
     def __init__(self, task: str, policy, *, threads: int | None = None,
-                 reset_noise_scale: float | None = None, steps: int | None = None):
+                 reset_noise_scale: float | None = None, steps: int | None = None,
+                 pipelined: bool = True):
         self.task_name = task
         self.policy = policy
         self.threads = threads
         self.reset_noise_scale = reset_noise_scale
         self.steps = steps
+        self.pipelined = pipelined
         self._envs = {}
+        self._pool = None
         self._closed_physics_s = 0.0
 
-    def _env(self, n: int):
-        if n not in self._envs:
-            self._envs[n] = make_vec(self.task_name, n, num_threads=self.threads,
-                                     reset_noise_scale=self.reset_noise_scale,
-                                     autoreset=False)
-        return self._envs[n]
+    def _env(self, n: int, slot: int = 0):
+        """The cached vector env of ``n`` environments; ``slot`` tells apart the two of one
+        size that a pipelined evaluation steps at the same time."""
+        if (n, slot) not in self._envs:
+            self._envs[n, slot] = make_vec(self.task_name, n, num_threads=self.threads,
+                                           reset_noise_scale=self.reset_noise_scale,
+                                           autoreset=False)
+        return self._envs[n, slot]
 
     def evaluate(self, genomes: np.ndarray, seeds) -> EpisodeResults:
+        """Run every genome of ``genomes (P, G)`` on the episodes ``seeds (E,)``.
+
+        With two or more individuals the batch is split into two halves of individuals,
+        each with its own vector env, and their steps are pipelined: while the physics
+        threads step one half, this thread computes the controllers of the other, so no
+        core waits for the controllers. Rows are independent, so the results are those of
+        one batch, bit for bit (tested).
+        """
         genomes = np.atleast_2d(np.asarray(genomes, dtype=np.float64))
         seeds = np.asarray(seeds, dtype=np.int64).ravel()
-        P, E = genomes.shape[0], seeds.size
-        env = self._env(P * E)
-        if env.task.obs_dim != self.policy.obs_dim or env.task.act_dim != self.policy.act_dim:
-            raise ValueError(f'the controller is built for obs {self.policy.obs_dim} / action '
-                             f'{self.policy.act_dim}, task {self.task_name!r} has '
-                             f'{env.task.obs_dim} / {env.task.act_dim}')
-        obs, _ = env.reset(seed=np.tile(seeds, P).tolist())
-        params = self.policy.unpack(genomes)
-        # The controllers compute in blocks of GEMM_BLOCK_ROWS episodes (batch-invariant
-        # BLAS); keeping the episode axis padded here spares them re-padding every step.
-        # Rows are independent, so the padding rows change nothing in the real ones.
-        rows = padded_rows(E)
-        state = self.policy.initial_state(P, rows)
-        policy_obs = np.zeros((P, rows, env.task.obs_dim))
-        returns = np.zeros(P * E)
-        lengths = np.zeros(P * E, dtype=np.int64)
-        failures = np.zeros(P * E, dtype=bool)
-        limit = self.steps or env.task.max_episode_steps
-        for _ in range(limit):
-            policy_obs[:, :E] = obs.reshape(P, E, -1)
-            action, state = self.policy.step(params, state, policy_obs)
-            obs, reward, terminated, truncated, info = env.step(
-                action[:, :E].reshape(P * E, -1))
-            returns += reward
-            lengths += info['active']
-            failures |= info['failure']
-            if env.episode_done.all():
-                break
-        return EpisodeResults(returns.reshape(P, E), lengths.reshape(P, E),
-                              failures.reshape(P, E))
+        P = genomes.shape[0]
+        cuts = [0, P] if P < 2 or not self.pipelined else [0, (P + 1) // 2, P]
+        groups = [_Group(self, genomes[a:b], seeds, slot)
+                  for slot, (a, b) in enumerate(zip(cuts, cuts[1:]))]
+        limit = self.steps or groups[0].env.task.max_episode_steps
+        if len(groups) == 1:
+            (group,) = groups
+            for _ in range(limit):
+                group.record(group.env.step(group.act()))
+                if group.done:
+                    break
+        else:
+            first, second = groups
+            worker = self._worker()
+            pending = worker.submit(first.env.step, first.act())
+            for step in range(limit):
+                action = second.act()  # while the physics threads step the first half
+                first.record(pending.result())
+                pending = worker.submit(second.env.step, action)
+                last = step == limit - 1
+                if not last:
+                    action = first.act()  # while they step the second half
+                second.record(pending.result())
+                if last or (first.done and second.done):
+                    break
+                pending = worker.submit(first.env.step, action)
+        return EpisodeResults(*(np.concatenate([getattr(g, k) for g in groups]).reshape(P, -1)
+                                for k in ('returns', 'lengths', 'failures')))
+
+    def _worker(self):
+        if self._pool is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(1, thread_name_prefix='lowg-eval')
+        return self._pool
 
     @property
     def physics_seconds(self) -> float:
@@ -111,3 +131,49 @@ class BatchEvaluator:
         for env in self._envs.values():
             env.close()
         self._envs.clear()
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+
+class _Group:
+    """One batch of individuals x episodes under evaluation: its env, controller state and
+    per-episode accumulators (rows individual-major)."""
+
+    def __init__(self, evaluator: BatchEvaluator, genomes: np.ndarray, seeds: np.ndarray,
+                 slot: int):
+        policy = evaluator.policy
+        P, E = genomes.shape[0], seeds.size
+        self.env = env = evaluator._env(P * E, slot)
+        if env.task.obs_dim != policy.obs_dim or env.task.act_dim != policy.act_dim:
+            raise ValueError(f'the controller is built for obs {policy.obs_dim} / action '
+                             f'{policy.act_dim}, task {evaluator.task_name!r} has '
+                             f'{env.task.obs_dim} / {env.task.act_dim}')
+        self.policy, self.P, self.E = policy, P, E
+        self.obs, _ = env.reset(seed=np.tile(seeds, P).tolist())
+        self.params = policy.unpack(genomes)
+        # The controllers compute in blocks of GEMM_BLOCK_ROWS episodes (batch-invariant
+        # BLAS); keeping the episode axis padded here spares them re-padding every step.
+        # Rows are independent, so the padding rows change nothing in the real ones.
+        rows = padded_rows(E)
+        self.state = policy.initial_state(P, rows)
+        self.policy_obs = np.zeros((P, rows, env.task.obs_dim))
+        self.returns = np.zeros(P * E)
+        self.lengths = np.zeros(P * E, dtype=np.int64)
+        self.failures = np.zeros(P * E, dtype=bool)
+
+    def act(self) -> np.ndarray:
+        """The controllers' actions for the current observations, (P * E, act_dim)."""
+        self.policy_obs[:, :self.E] = self.obs.reshape(self.P, self.E, -1)
+        action, self.state = self.policy.step(self.params, self.state, self.policy_obs)
+        return action[:, :self.E].reshape(self.P * self.E, -1)
+
+    def record(self, step_result) -> None:
+        self.obs, reward, _, _, info = step_result
+        self.returns += reward
+        self.lengths += info['active']
+        self.failures |= info['failure']
+
+    @property
+    def done(self) -> bool:
+        return bool(self.env.episode_done.all())
