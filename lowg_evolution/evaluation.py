@@ -6,6 +6,7 @@ The controller is computed for the whole batch at once (rows = individual-major:
 ``p * E + j`` is individual p on episode j). Environments run without autoreset; an
 ended episode is frozen and costs nothing more.
 """
+from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,24 +96,25 @@ class BatchEvaluator:
             first, second = groups
             worker = self._worker()
             pending = worker.submit(first.env.step, first.act())
-            for step in range(limit):
-                action = second.act()  # while the physics threads step the first half
-                first.record(pending.result())
-                pending = worker.submit(second.env.step, action)
-                last = step == limit - 1
-                if not last:
-                    action = first.act()  # while they step the second half
-                second.record(pending.result())
-                if last or (first.done and second.done):
-                    break
-                pending = worker.submit(first.env.step, action)
+            try:
+                for step in range(limit):
+                    action = second.act()  # while the physics threads step the first half
+                    first.record(pending.result())
+                    pending = worker.submit(second.env.step, action)
+                    last = step == limit - 1
+                    if not last:
+                        action = first.act()  # while they step the second half
+                    second.record(pending.result())
+                    if last or (first.done and second.done):
+                        break
+                    pending = worker.submit(first.env.step, action)
+            finally:  # e.g. Ctrl-C: no step may still run when the caller closes the envs
+                wait([pending])
         return EpisodeResults(*(np.concatenate([getattr(g, k) for g in groups]).reshape(P, -1)
                                 for k in ('returns', 'lengths', 'failures')))
 
     def _worker(self):
         if self._pool is None:
-            from concurrent.futures import ThreadPoolExecutor
-
             self._pool = ThreadPoolExecutor(1, thread_name_prefix='lowg-eval')
         return self._pool
 
@@ -127,13 +129,13 @@ class BatchEvaluator:
         return sum(e.mj_steps for e in self._envs.values())
 
     def close(self):
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
         self._closed_physics_s = self.physics_seconds
         for env in self._envs.values():
             env.close()
         self._envs.clear()
-        if self._pool is not None:
-            self._pool.shutdown()
-            self._pool = None
 
 
 class _Group:
