@@ -46,6 +46,10 @@ class SimConfig:
                   'friction', 'leg_effort_nm', 'wheel_effort_nm')
         if not (0.0 <= self.reset_noise_scale < 1.0):
             raise ConfigError(f'reset_noise_scale must be in [0, 1), got {self.reset_noise_scale}')
+        for name in ('leg_stiffness_nm_per_rad', 'leg_damping_nms_per_rad'):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0:
+                raise ConfigError(f'{name} must be a finite number >= 0, got {value}')
         return self
 
 

@@ -98,6 +98,14 @@ def test_control_step_must_be_a_whole_multiple_of_the_physics_step():
         load_sim_config(frame_skip=2.5)
 
 
+@pytest.mark.parametrize('name', ['leg_stiffness_nm_per_rad', 'leg_damping_nms_per_rad'])
+@pytest.mark.parametrize('value', [-1.0, float('nan'), float('inf')])
+def test_leg_compliance_must_be_finite_and_not_negative(name, value):
+    assert load_sim_config(**{name: 0.0}).validate()  # 0: a limp (or undamped) leg
+    with pytest.raises(ConfigError, match=f'{name} must be a finite number >= 0'):
+        load_sim_config(**{name: value})
+
+
 def test_worlds_declare_the_thesis_gravities_and_scale_costs_with_gravity():
     worlds = load_worlds()
     assert {n: w.gravity_mps2 for n, w in worlds.items() if n in ('mars', 'moon', 'ceres',
