@@ -2,9 +2,11 @@
 
 Every individual is run on the same episodes (common random numbers): episode j starts
 from the state drawn by ``np.random.default_rng(episode_seeds[j])`` for every individual.
-The controller is computed for the whole batch at once (rows = individual-major: row
-``p * E + j`` is individual p on episode j). Environments run without autoreset; an
-ended episode is frozen and costs nothing more.
+The controllers are computed for a whole batch at once (rows = individual-major: row
+``p * E + j`` is individual p on episode j); with two or more individuals the batch is
+split into two halves whose steps are pipelined, the controllers of one half running
+while the physics threads step the other. Environments run without autoreset; an ended
+episode is frozen and costs nothing more.
 """
 from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass

@@ -5,7 +5,9 @@ Three models share one interface, :class:`NeuronModel`, selected by name with
 
 * ``berland``    -- the Controller Model of Berland [2], the thesis default (2.3):
   memory ``m`` and adaptive threshold ``t``, only linear operations and a branch.
-  The update itself is :func:`berland_step`.
+  The update itself is :func:`berland_step`; with numba, compiled kernels
+  (``berland_kernels.py``) give the same bits, and a layer fed by spikes sums its input
+  weight rows and updates its neurons in one pass (:meth:`NeuronModel.step_from_spikes`).
 * ``izhikevich`` -- Izhikevich's Simple Model [17] (2.3), explicit Euler integration.
 * ``lif``        -- a discrete leaky integrate-and-fire neuron (the "integrate and fire"
   behaviour of 2.3 without the adaptive threshold).
