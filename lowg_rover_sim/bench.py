@@ -10,6 +10,9 @@ Measured in one run, on the same model and the same controls:
    calls on the rover path, the ``mj_step`` calls on the Gymnasium path).
 3. ``physics_limit_steps_per_s`` = threads * single-thread mj_step rate / frame_skip,
    in control steps per second, and ``ratio_to_physics_limit`` = 1 / 3.
+4. where the gap is: ``physics_calls_ratio_to_physics_limit`` (the rate of 1 counting
+   only the time inside its physics calls, against 3: how the threads scale) and
+   ``outside_physics_share`` (the share of 1's time spent between the physics calls).
 
 Shared machines are noisy: 1 and 2 are measured in ``--rounds`` alternating rounds and
 each figure is the best of its rounds, so that a slow moment hits both alike.
@@ -42,13 +45,19 @@ def open_loop_controls(rng: np.random.Generator, steps: int, n: int, act_dim: in
 
 
 def time_env(env, controls, seed: int) -> float:
-    """Env steps per second of ``env`` stepped through ``controls`` (steps, n, act)."""
+    """Env steps per second of ``env`` stepped through ``controls`` (steps, n, act).
+
+    Also sets ``env.bench_physics_share``: the share of that time spent inside the
+    physics calls (the rest is this thread's numpy work between them)."""
     env.reset(seed=seed)
     env.step(controls[0])  # warm up the thread pool
+    inside = env.physics_seconds
     t0 = time.perf_counter()
     for k in range(1, controls.shape[0]):
         env.step(controls[k])
-    return env.num_envs * (controls.shape[0] - 1) / (time.perf_counter() - t0)
+    wall = time.perf_counter() - t0
+    env.bench_physics_share = (env.physics_seconds - inside) / wall
+    return env.num_envs * (controls.shape[0] - 1) / wall
 
 
 def single_thread_mj_step_rate(task: str, envs: int, controls: np.ndarray, seed: int) -> float:
@@ -111,10 +120,13 @@ def main(argv=None) -> int:
     if args.envs < 1 or args.threads < 1 or args.steps < 2 or args.rounds < 1:
         raise ValueError('--envs, --threads and --rounds must be >= 1 and --steps >= 2')
     rate, controls, env = measure_env(args.task, args.envs, args.threads, args.steps, args.seed)
+    share = env.bench_physics_share
     mj_rate = single_thread_mj_step_rate(args.task, args.envs, controls, args.seed)
     policy_s = time_controller(args.controller, env, args.envs) if args.controller else None
     for _ in range(args.rounds - 1):
-        rate = max(rate, time_env(env, controls, args.seed))
+        round_rate = time_env(env, controls, args.seed)
+        if round_rate > rate:
+            rate, share = round_rate, env.bench_physics_share
         mj_rate = max(mj_rate, single_thread_mj_step_rate(args.task, args.envs, controls,
                                                           args.seed))
         if policy_s is not None:
@@ -128,10 +140,16 @@ def main(argv=None) -> int:
         'ratio_to_physics_limit': round(rate / limit, 4),
         'mj_steps_per_control_step': fs,
         'single_thread_mj_steps_per_s': round(mj_rate, 1),
+        # where the gap to the limit is: the physics calls themselves on `threads` threads
+        # (their rate against the limit) and the numpy work between them (its share)
+        'physics_calls_ratio_to_physics_limit': round(rate / share / limit, 4),
+        'outside_physics_share': round(1.0 - share, 4),
     }
     print(f'{args.task}: {rate:,.0f} env steps/s with {args.threads} threads at a batch of '
           f'{args.envs}; physics limit {limit:,.0f} ({args.threads} x {mj_rate:,.0f} mj_step/s '
           f'/ {fs}); ratio {rate / limit:.3f}')
+    print(f'  the physics calls alone run at {rate / share / limit:.3f} of the limit; '
+          f'{1 - share:.1%} of the time is spent between them')
     if args.controller:
         if policy_s is not None:
             physics_s = args.envs / rate
