@@ -142,8 +142,8 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         self._step_time_s = float(self.model.opt.timestep) * task.frame_skip
         self.mj_steps = 0
         self.physics_seconds = 0.0
-        """``mj_step`` calls made, and seconds spent in physics calls (summed over threads
-        on the Python-thread path; wall time of the rollout calls on the rover path)."""
+        """``mj_step`` calls made, and wall seconds spent in the physics calls (with one
+        thread on the Python-thread path, only inside the ``mj_step`` calls)."""
         # several chunks per thread: a thread that finishes early takes the next one
         self._chunks = np.array_split(np.arange(self.num_envs),
                                       min(self.num_envs, 8 * self.num_threads))
@@ -209,9 +209,12 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         if self._pool is None:
             self.physics_seconds += self._physics_rows(np.flatnonzero(mask).tolist())
         else:
+            # wall time of the parallel physics (as on the rover path), not thread-seconds
             jobs = [chunk[mask[chunk]].tolist() for chunk in self._chunks]
+            t0 = time.perf_counter()
             for future in [self._pool.submit(self._physics_rows, rows) for rows in jobs if rows]:
-                self.physics_seconds += future.result()
+                future.result()
+            self.physics_seconds += time.perf_counter() - t0
         nq, b, state = self.model.nq, self._buf, self._py_state
         b.time_s[mask] = state[mask, 0]
         b.qpos[mask] = state[mask, 1:1 + nq]
