@@ -300,27 +300,34 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         resetting = self._pending_reset.copy()
         if resetting.any():
             self._reset_rows(np.flatnonzero(resetting).tolist())
-        finite = np.isfinite(efforts).all(axis=1) & np.isfinite(actions).all(axis=1)
+        # a row sum is finite exactly when every number is (or when one is so large that
+        # the sum overflows: no meaningful command either): one pass per array
+        finite = np.isfinite(efforts.sum(axis=1)) & np.isfinite(actions.sum(axis=1))
         live = ~self._done & ~resetting
         stepping = live & finite
+        everyone = bool(stepping.all())  # the common case: no masked copies
         x_before = self.task.x_position(self._buf)
-        self._ctrl[stepping] = efforts[stepping]
+        if everyone:
+            self._ctrl[:] = efforts
+        else:
+            self._ctrl[stepping] = efforts[stepping]
         self._run_physics(stepping)
         self._steps[stepping] += 1
 
-        safe_actions = np.where(finite[:, None], actions, 0.0)
+        safe_actions = actions if everyone else np.where(finite[:, None], actions, 0.0)
         terms, terminated = self.task.reward(self._buf, x_before, safe_actions)
-        # a row sum is finite exactly when every number is (or when one is beyond any
-        # physical value, an instability too): one pass instead of two
+        # row sums again: a state beyond any physical value is an instability too
         state_ok = (np.isfinite(self._buf.qpos.sum(axis=1) + self._buf.qvel.sum(axis=1))
                     & (np.abs(self._buf.time_s - self._steps * self._step_time_s)
                        < 0.5 * self.model.opt.timestep))
         failure = live & ~(finite & state_ok)
         counted = stepping & ~failure
+        all_counted = bool(counted.all())
         reward = np.zeros(n)
         info = {}
         for name, value in terms.items():
-            value = np.where(counted, value, 0.0)
+            if not all_counted:
+                value = np.where(counted, value, 0.0)
             info[name] = value
             reward += value
         terminated = live & (failure | (terminated & counted))
