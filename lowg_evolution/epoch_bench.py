@@ -73,7 +73,7 @@ def main(argv=None) -> int:
     eval_rate = float(steps.sum() / walls.sum())
     first_rate = float(steps[0] / walls[0])
     same_limit = same_episode_physics_limit(config, evolution, args.threads)
-    bench_rate, controls, env = measure_env(args.task, 1500, args.threads, 40, 0)
+    bench_rate, _, controls, env = measure_env(args.task, 1500, args.threads, 40, 0)
     env.close()
     mj_rate = single_thread_mj_step_rate(args.task, 1500, controls, 0)
     limit = args.threads * mj_rate / env.task.frame_skip

@@ -44,11 +44,10 @@ def open_loop_controls(rng: np.random.Generator, steps: int, n: int, act_dim: in
     return 0.6 * np.sin(2 * np.pi * freq * t + phase)
 
 
-def time_env(env, controls, seed: int) -> float:
-    """Env steps per second of ``env`` stepped through ``controls`` (steps, n, act).
-
-    Also sets ``env.bench_physics_share``: the share of that time spent inside the
-    physics calls (the rest is this thread's numpy work between them)."""
+def time_env(env, controls, seed: int) -> tuple[float, float]:
+    """(env steps per second, share of that time inside the physics calls) of ``env``
+    stepped through ``controls`` (steps, n, act); the rest of the time is this thread's
+    numpy work between the physics calls."""
     env.reset(seed=seed)
     env.step(controls[0])  # warm up the thread pool
     inside = env.physics_seconds
@@ -56,8 +55,7 @@ def time_env(env, controls, seed: int) -> float:
     for k in range(1, controls.shape[0]):
         env.step(controls[k])
     wall = time.perf_counter() - t0
-    env.bench_physics_share = (env.physics_seconds - inside) / wall
-    return env.num_envs * (controls.shape[0] - 1) / wall
+    return env.num_envs * (controls.shape[0] - 1) / wall, (env.physics_seconds - inside) / wall
 
 
 def single_thread_mj_step_rate(task: str, envs: int, controls: np.ndarray, seed: int) -> float:
@@ -75,11 +73,11 @@ def single_thread_mj_step_rate(task: str, envs: int, controls: np.ndarray, seed:
 
 
 def measure_env(task: str, envs: int, threads: int, steps: int, seed: int):
-    """Return (env_steps_per_s, controls, env) for the batched run."""
+    """Return (env_steps_per_s, physics_share, controls, env) for the batched run."""
     env = make_vec(task, envs, seed=seed, num_threads=threads, autoreset=True)
     controls = open_loop_controls(np.random.default_rng(seed), steps, envs, env.task.act_dim,
                                   env.task.dt_s)
-    return time_env(env, controls, seed), controls, env
+    return *time_env(env, controls, seed), controls, env
 
 
 def time_controller(arch: str, env, envs: int) -> float | None:
@@ -119,14 +117,14 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(ros_args_stripped(argv))
     if args.envs < 1 or args.threads < 1 or args.steps < 2 or args.rounds < 1:
         raise ValueError('--envs, --threads and --rounds must be >= 1 and --steps >= 2')
-    rate, controls, env = measure_env(args.task, args.envs, args.threads, args.steps, args.seed)
-    share = env.bench_physics_share
+    rate, share, controls, env = measure_env(args.task, args.envs, args.threads, args.steps,
+                                             args.seed)
     mj_rate = single_thread_mj_step_rate(args.task, args.envs, controls, args.seed)
     policy_s = time_controller(args.controller, env, args.envs) if args.controller else None
     for _ in range(args.rounds - 1):
-        round_rate = time_env(env, controls, args.seed)
+        round_rate, round_share = time_env(env, controls, args.seed)
         if round_rate > rate:
-            rate, share = round_rate, env.bench_physics_share
+            rate, share = round_rate, round_share
         mj_rate = max(mj_rate, single_thread_mj_step_rate(args.task, args.envs, controls,
                                                           args.seed))
         if policy_s is not None:
@@ -162,7 +160,7 @@ def main(argv=None) -> int:
     env.close()
     if not args.no_compare:
         other = 'ant' if args.task != 'ant' else 'moon'
-        o_rate, o_controls, o_env = measure_env(other, 64, 1, 40, args.seed)
+        _, _, o_controls, o_env = measure_env(other, 64, 1, 40, args.seed)
         o_env.close()
         o_mj = single_thread_mj_step_rate(other, 64, o_controls, args.seed)
         result[f'{other}_single_thread_mj_steps_per_s'] = round(o_mj, 1)

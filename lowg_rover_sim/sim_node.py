@@ -182,7 +182,6 @@ def _make_node_class():
             self.create_service(Trigger, '~/step', self._on_step)
 
             self._result_dim = [MultiArrayDimension(label=RESULT_LABEL, size=5, stride=5)]
-            self._msgs = (JointState, Imu, Clock, Odometry, Float64MultiArray)
             self._joint_msg = JointState(name=list(ACTUATED_JOINTS))
             self._imu_msg = Imu()
             self._imu_msg.header.frame_id = 'base_link'
@@ -308,7 +307,7 @@ def _make_node_class():
             return True
 
         def _publish_result(self):
-            msg = self._msgs[4]()
+            msg = Float64MultiArray()
             msg.layout.dim = self._result_dim
             msg.data = [self._return, float(self._length), float(self._failure),
                         float(self._seed), float(self.episode_id)]

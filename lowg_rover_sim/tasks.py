@@ -186,10 +186,11 @@ class RoverTask(Task):
         return qpos, qvel
 
     def observe(self, buf, rows=slice(None)):
-        qpos, qvel, sensors = buf.qpos[rows], buf.qvel[rows], buf.sensordata[rows]
-        obs = np.empty((qpos.shape[0], self.obs_dim))
+        sources = {'qpos': buf.qpos[rows], 'qvel': buf.qvel[rows],
+                   'sensors': buf.sensordata[rows]}
+        obs = np.empty((sources['qpos'].shape[0], self.obs_dim))
         for column, source, index in self._obs_plan:
-            obs[:, column] = {'qpos': qpos, 'qvel': qvel, 'sensors': sensors}[source][:, index]
+            obs[:, column] = sources[source][:, index]
         return obs
 
     def reward(self, buf, x_before, actions):

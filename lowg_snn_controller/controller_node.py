@@ -85,7 +85,8 @@ def _make_node_class():
             # compile (or load) the numba kernels now, not inside the first step's callback
             self.policy.step(self.params, self.state, self._obs)
             self._command = Float64MultiArray()
-            self._command_dim = MultiArrayDimension(size=13, stride=13)
+            self._command_dim = MultiArrayDimension(size=self.policy.act_dim,
+                                                    stride=self.policy.act_dim)
             self._command.layout.dim = [self._command_dim]
             self._pending = None
             self._last_key = None

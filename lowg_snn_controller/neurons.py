@@ -157,7 +157,7 @@ class BerlandNeuron(NeuronModel):
 
     def step(self, state, current, params):
         m, t, a, b, c = state['m'], state['t'], params['a'], params['b'], params['c']
-        if _fusable(current, m, t, a, b, c):
+        if _fusable(m, t, a, b, c, current):
             m, t, spikes = berland_step_fused(m, t, current, a, b, c)
         else:
             m, t, spikes = berland_step(m, t, current, a, b, c)
@@ -165,7 +165,7 @@ class BerlandNeuron(NeuronModel):
 
     def step_from_spikes(self, state, spikes, weight, params):
         m, t, a, b, c = state['m'], state['t'], params['a'], params['b'], params['c']
-        if len(spikes) > 3 or not _fusable(m, m, t, a, b, c):
+        if len(spikes) > 3 or not _fusable(m, t, a, b, c):
             return super().step_from_spikes(state, spikes, weight, params)
         shape = m.shape
         new_m, new_t = np.empty(shape), np.empty(shape)
@@ -177,17 +177,18 @@ class BerlandNeuron(NeuronModel):
         return {'m': new_m, 't': new_t}, fired
 
 
-def _fusable(current, m, t, a, b, c) -> bool:
+def _fusable(m, t, a, b, c, current=None) -> bool:
     """Whether the compiled kernels take these arrays: numba present, float64, C-contiguous,
-    ``current``, ``m``, ``t`` of one ``(P, E, N)`` shape, ``a``, ``b``, ``c`` of
-    ``(P, 1, N)`` or ``(P, E, N)``."""
-    if berland_kernels() is None or np.ndim(current) != 3:
+    ``m``, ``t`` (and ``current``, if given) of one ``(P, E, N)`` shape, ``a``, ``b``, ``c``
+    of ``(P, 1, N)`` or ``(P, E, N)``."""
+    if berland_kernels() is None or np.ndim(m) != 3:
         return False
-    shape = current.shape
-    for x in (current, m, t, a, b, c):
+    shape = m.shape
+    dense = (m, t) if current is None else (m, t, current)
+    for x in dense + (a, b, c):
         if not (isinstance(x, np.ndarray) and x.dtype == np.float64 and x.flags.c_contiguous):
             return False
-    return (m.shape == t.shape == shape
+    return (all(x.shape == shape for x in dense)
             and all(x.shape in (shape, (shape[0], 1, shape[2])) for x in (a, b, c)))
 
 
