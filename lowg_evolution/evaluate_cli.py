@@ -30,11 +30,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--threads', type=int)
     p.add_argument('--boxplot', type=Path, help='write a box plot of the returns (PNG)')
     p.add_argument('--graph', action='store_true', help='evaluate through the ROS 2 nodes')
+    p.add_argument('--graphs', type=int, default=1,
+                   help='with --graph: sim + controller pairs sharing the episodes (default 1)')
     p.add_argument('--json', action='store_true', help='end with one JSON line')
     return p
 
 
-def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, graph=False):
+def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, graph=False,
+                     graphs=1):
     """Return {label: {median, mean, std, returns, episode_lengths, failures}}."""
     records = [load_genome(p) for p in paths]
     task = task or records[0].task
@@ -49,7 +52,7 @@ def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, grap
                              f'has {spec.obs_dim} and {spec.act_dim}')
         if graph:
             from lowg_evolution.graph_evaluator import GraphEvaluator
-            evaluator = GraphEvaluator(task, policy, steps=steps)
+            evaluator = GraphEvaluator(task, policy, steps=steps, graphs=graphs)
         else:
             evaluator = BatchEvaluator(task, policy, threads=threads, steps=steps)
         try:
@@ -84,8 +87,12 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(ros_args_stripped(argv))
     if args.episodes < 1:
         raise ValueError(f'--episodes must be >= 1, got {args.episodes}')
+    if args.graphs != 1 and not args.graph:
+        raise ValueError('--graphs needs --graph')
+    if not 1 <= args.graphs <= 64:
+        raise ValueError(f'--graphs must be in [1, 64], got {args.graphs}')
     results = evaluate_genomes(args.genome, args.task, args.episodes, args.seed, args.steps,
-                               args.threads, args.graph)
+                               args.threads, args.graph, args.graphs)
     print(f'{"genome":40s} {"median":>10s} {"mean":>10s} {"std":>9s} {"mean length":>12s}')
     for label, r in results.items():
         print(f'{label[-40:]:40s} {r["median"]:10.2f} {r["mean"]:10.2f} {r["std"]:9.2f} '

@@ -18,6 +18,10 @@ On loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) it defaults
 Every wait is bounded by ``timeout_s``: a silent controller (lockstep waits for a command
 each step) or a missing node ends in GraphTimeoutError (a TimeoutError) naming what did not
 answer; a node that exits or refuses ends in GraphError.
+
+``namespace='/lowg_1'`` drives the graph whose nodes run in that namespace
+(``/lowg_1/lowg_sim``, ...). Each client has an rclpy context of its own, so clients of
+different graphs can each run in a thread of their own.
 """
 import os
 import time
@@ -34,7 +38,7 @@ class EvolutionClient:
     """Episodes on a running sim + controller graph (see the module docstring)."""
 
     def __init__(self, *, timeout_s: float = 10.0, node_name: str = 'lowg_evolution',
-                 describe=None):
+                 describe=None, namespace: str = ''):
         from rcl_interfaces.srv import SetParameters
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
@@ -54,19 +58,24 @@ class EvolutionClient:
         self._describe = describe or (lambda: '')
         self._context = rclpy.Context()
         rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = Node(node_name, context=self._context)
+        # the nodes' full names: /lowg_sim, or /<namespace>/lowg_sim for a graph started
+        # in a namespace (GraphEvaluator(graphs=N) runs N graphs side by side)
+        self.namespace = namespace.rstrip('/')
+        self.sim = f'{self.namespace}/{SIM}'
+        self.controller = f'{self.namespace}/{CONTROLLER}'
+        self.node = Node(node_name, context=self._context, namespace=self.namespace or None)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self.node)
-        self._set_sim = self.node.create_client(SetParameters, f'/{SIM}/set_parameters')
+        self._set_sim = self.node.create_client(SetParameters, f'{self.sim}/set_parameters')
         self._set_controller = self.node.create_client(SetParameters,
-                                                       f'/{CONTROLLER}/set_parameters')
-        self._reset = self.node.create_client(Trigger, f'/{SIM}/reset')
+                                                       f'{self.controller}/set_parameters')
+        self._reset = self.node.create_client(Trigger, f'{self.sim}/reset')
         self._Trigger = Trigger
         self._SetParameters = SetParameters
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._results = {}
-        self.node.create_subscription(Float64MultiArray, f'/{SIM}/episode_result',
+        self.node.create_subscription(Float64MultiArray, f'{self.sim}/episode_result',
                                       self._on_result, qos)
 
     def _on_result(self, msg):
@@ -82,11 +91,11 @@ class EvolutionClient:
     def wait_for_graph(self, timeout_s: float | None = None, alive=lambda: True) -> None:
         """Wait until the sim and controller services answer (their nodes are up)."""
         deadline = time.monotonic() + (timeout_s or self.timeout_s)
-        for client, name in ((self._set_sim, SIM), (self._reset, SIM),
-                             (self._set_controller, CONTROLLER)):
+        for client, name in ((self._set_sim, self.sim), (self._reset, self.sim),
+                             (self._set_controller, self.controller)):
             while not client.service_is_ready():
                 if time.monotonic() > deadline:
-                    self._fail(f'node /{name} did not come up')
+                    self._fail(f'node {name} did not come up')
                 if not alive():
                     raise GraphError(f'a node of the graph exited:\n{self._describe()}')
                 self._executor.spin_once(timeout_sec=0.05)
@@ -104,31 +113,31 @@ class EvolutionClient:
 
         request = self._SetParameters.Request()
         request.parameters = [Parameter(name, value=value).to_parameter_msg()]
-        response = self._call(client, request, f'/{node}/set_parameters ({name})')
+        response = self._call(client, request, f'{node}/set_parameters ({name})')
         result = response.results[0]
         if not result.successful:
-            raise ValueError(f'/{node} refused {name}={value!r}: {result.reason}')
+            raise ValueError(f'{node} refused {name}={value!r}: {result.reason}')
 
     def set_sim_parameter(self, name: str, value) -> None:
         """Set one of the sim's changeable parameters (e.g. ``max_steps``)."""
-        self._set_parameter(self._set_sim, SIM, name, value)
+        self._set_parameter(self._set_sim, self.sim, name, value)
 
     def swap_genome(self, path) -> None:
         """Hand the controller a genome file; ValueError with its reason if refused."""
-        self._set_parameter(self._set_controller, CONTROLLER, 'genome_path', str(path))
+        self._set_parameter(self._set_controller, self.controller, 'genome_path', str(path))
 
     def run_episode(self, seed: int) -> tuple[float, int, bool]:
         """Reset the sim with ``seed``, wait for the episode's (return, length, failure)."""
-        self._set_parameter(self._set_sim, SIM, 'episode_seed', int(seed))
-        response = self._call(self._reset, self._Trigger.Request(), f'/{SIM}/reset')
+        self._set_parameter(self._set_sim, self.sim, 'episode_seed', int(seed))
+        response = self._call(self._reset, self._Trigger.Request(), f'{self.sim}/reset')
         if not response.success:
-            raise GraphError(f'/{SIM}/reset failed: {response.message}')
+            raise GraphError(f'{self.sim}/reset failed: {response.message}')
         episode = int(response.message.split()[1])
         deadline = time.monotonic() + self.timeout_s
         while episode not in self._results:
             left = deadline - time.monotonic()
             if left <= 0:
-                self._fail(f'no result for episode {episode} (seed {seed}) from /{SIM}: the '
+                self._fail(f'no result for episode {episode} (seed {seed}) from {self.sim}: the '
                            'controller sent no commands (lockstep waits for one per step)')
             self._executor.spin_once(timeout_sec=min(left, 0.5))
         data = self._results.pop(episode)

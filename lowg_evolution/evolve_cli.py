@@ -34,6 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--force', action='store_true', help='overwrite the run in --out')
     p.add_argument('--graph', action='store_true',
                    help='evaluate through the ROS 2 nodes (needs rclpy)')
+    p.add_argument('--graphs', type=int, default=1,
+                   help='with --graph: sim + controller pairs run side by side, each in a '
+                   'namespace of its own (default 1; 2 uses two cores)')
     p.add_argument('--attach', action='store_true',
                    help='with --graph: drive the sim and controller already running (a '
                    'launch file) instead of starting them')
@@ -41,14 +44,14 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def graph_factory(attach: bool):
+def graph_factory(attach: bool, graphs: int = 1):
     def factory(task, policy, cfg):
         try:
             from lowg_evolution.graph_evaluator import GraphEvaluator
         except ImportError as error:
             raise ValueError(f'--graph needs ROS 2 (rclpy): {error}') from None
         return GraphEvaluator(task, policy, reset_noise_scale=cfg.reset_noise_scale,
-                              steps=cfg.steps, attach=attach)
+                              steps=cfg.steps, attach=attach, graphs=graphs)
     return factory
 
 
@@ -59,6 +62,10 @@ def main(argv=None) -> int:
         raise ValueError('--resume and --force exclude each other')
     if args.attach and not args.graph:
         raise ValueError('--attach needs --graph')
+    if args.graphs != 1 and not args.graph:
+        raise ValueError('--graphs needs --graph')
+    if not 1 <= args.graphs <= 64:
+        raise ValueError(f'--graphs must be in [1, 64], got {args.graphs}')
     preset = args.config
     if args.resume and preset is None and (args.out / 'config.yaml').is_file():
         preset = args.out / 'config.yaml'  # continue with the run's own settings
@@ -67,7 +74,8 @@ def main(argv=None) -> int:
                              episodes=args.episodes, epoch=args.epoch, seed=args.seed,
                              threads=args.threads, steps=args.steps)
     evolution = Evolution(config, args.out, resume=args.resume, force=args.force,
-                          evaluator_factory=graph_factory(args.attach) if args.graph else None)
+                          evaluator_factory=(graph_factory(args.attach, args.graphs)
+                                             if args.graph else None))
     try:
         result = evolution.run(progress=not args.no_progress)
     except KeyboardInterrupt:

@@ -12,13 +12,19 @@ and the episode in lockstep, and returns the sim's per-episode results as
 observations are bit-identical; only the energy term sees ``effort / limit`` instead of
 the action).
 
+With ``graphs=N`` it starts N sim + controller pairs, pair ``g`` in namespace
+``/lowg_<g>``, and shares the episodes out between them (a client thread per pair): on
+two cores two lockstep pairs run about 1.6 times as many steps per second as one.
+
 With ``attach=True`` it starts no processes and drives a sim and controller that are
 already running (e.g. from ``launch/rover_graph.launch.py evolve:=true``; the sim must be
 in lockstep mode, and the controller must run a genome of the evolved architecture).
 
-``python -m lowg_evolution.graph_evaluator --bench`` prints the lockstep throughput.
+``python -m lowg_evolution.graph_evaluator --bench [--graphs N]`` prints the lockstep
+throughput.
 """
 import argparse
+from concurrent.futures import ThreadPoolExecutor
 import json
 from pathlib import Path
 import shutil
@@ -38,11 +44,19 @@ class GraphEvaluator:
     task's default. ``timeout_s``: the longest any one wait lasts (a service answer, an
     episode from reset to result); a silent controller ends in TimeoutError after it.
     ``startup_timeout_s``: how long the nodes may take to come up.
+
+    ``graphs``: how many sim + controller pairs run side by side. One graph runs in the
+    root namespace (``/joint_states``, ``/lowg_sim``, ...); with ``graphs=N > 1`` pair
+    ``g`` runs in namespace ``/lowg_<g>`` and has a client (and a thread) of its own, and
+    the episodes are shared out between the pairs. A lockstep pair keeps about one core
+    busy (its sim and its controller take turns), so two pairs use two cores. Each
+    episode's result depends only on its genome and seed, so the results do not depend
+    on ``graphs``.
     """
 
     def __init__(self, task: str, policy, *, reset_noise_scale: float | None = None,
                  steps: int | None = None, timeout_s: float = 10.0,
-                 startup_timeout_s: float = 60.0, attach: bool = False):
+                 startup_timeout_s: float = 60.0, attach: bool = False, graphs: int = 1):
         try:
             import rclpy  # noqa: F401
         except ImportError:
@@ -63,6 +77,10 @@ class GraphEvaluator:
                              f'{policy.act_dim}, the rover has 35 / 13')
         if steps is not None and int(steps) < 1:
             raise ValueError(f'steps must be >= 1, got {steps}')
+        if isinstance(graphs, bool) or int(graphs) != graphs or not 1 <= graphs <= 64:
+            raise ValueError(f'graphs must be an integer in [1, 64], got {graphs!r}')
+        if attach and graphs != 1:
+            raise ValueError('attach drives one running graph: graphs must be 1')
         self.task_name = task
         self.policy = policy
         self.steps = steps
@@ -70,42 +88,56 @@ class GraphEvaluator:
         self.timeout_s = float(timeout_s)
         self._save = save_genome
         self._dir = Path(tempfile.mkdtemp(prefix='lowg-graph-'))
-        self._swaps = 0
+        self._swaps = [0] * int(graphs)
         self.graph = None
-        self.client = None
+        self.clients = []
         if attach:
-            self.client = EvolutionClient(timeout_s=timeout_s,
-                                          describe=lambda: 'an attached graph')
-            self.client.wait_for_graph(startup_timeout_s)
+            self.clients = [EvolutionClient(timeout_s=timeout_s,
+                                            describe=lambda: 'an attached graph')]
+            self.clients[0].wait_for_graph(startup_timeout_s)
             if steps:
-                self.client.set_sim_parameter('max_steps', int(steps))
+                self.clients[0].set_sim_parameter('max_steps', int(steps))
             return
-        first = self._write_genome(np.zeros(policy.genome_size))
-        self.graph = Graph({
-            'sim': sim_command(task, 'lockstep', max_steps=int(steps or 0),
-                               reset_noise_scale=reset_noise_scale, autostart=False),
-            'controller': controller_command(first)}, log_dir=self._dir / 'logs')
+        namespaces = [''] if graphs == 1 else [f'/lowg_{g}' for g in range(graphs)]
+        commands = {}
+        for g, namespace in enumerate(namespaces):
+            suffix = f'_{g}' if g else ''
+            commands[f'sim{suffix}'] = sim_command(
+                task, 'lockstep', max_steps=int(steps or 0),
+                reset_noise_scale=reset_noise_scale, autostart=False, namespace=namespace)
+            commands[f'controller{suffix}'] = controller_command(
+                self._write_genome(g, np.zeros(policy.genome_size)), namespace)
+        self.graph = Graph(commands, log_dir=self._dir / 'logs')
         try:
             self.graph.start()
             if not self.graph.wait_ready(startup_timeout_s):
                 from lowg_rover_sim.cli import GraphError
 
                 raise GraphError(f'the graph did not come up:\n{self.graph.describe()}')
-            self.client = EvolutionClient(timeout_s=timeout_s, describe=self.graph.describe)
-            self.client.wait_for_graph(startup_timeout_s,
-                                       alive=lambda: not self.graph.exited())
+            for g, namespace in enumerate(namespaces):
+                client = EvolutionClient(timeout_s=timeout_s, describe=self.graph.describe,
+                                         namespace=namespace, node_name=f'lowg_evolution_{g}')
+                self.clients.append(client)
+                client.wait_for_graph(startup_timeout_s, alive=lambda: not self.graph.exited())
         except BaseException:
             self.close()
             raise
 
-    def _write_genome(self, genome) -> Path:
-        self._swaps += 1
-        path = self._dir / f'genome_{self._swaps % 2}.npz'
+    @property
+    def client(self):
+        """The client of the first (with ``graphs=1`` the only) graph, or None once closed."""
+        return self.clients[0] if self.clients else None
+
+    def _write_genome(self, g: int, genome) -> Path:
+        """The genome file handed to graph ``g``'s controller (two per graph, alternated,
+        so that the file a swap names is never the one being replaced)."""
+        self._swaps[g] += 1
+        path = self._dir / f'genome_{g}_{self._swaps[g] % 2}.npz'
         self._save(path, genome, self.policy.description(), self.task_name, 0.0)
         return path
 
     def evaluate(self, genomes: np.ndarray, seeds) -> EpisodeResults:
-        if self.client is None:
+        if not self.clients:
             raise RuntimeError('GraphEvaluator is closed')
         genomes = np.atleast_2d(np.asarray(genomes, dtype=np.float64))
         seeds = np.asarray(seeds, dtype=np.int64).ravel()
@@ -114,18 +146,56 @@ class GraphEvaluator:
                              f'{self.policy.genome_size})')
         P, E = genomes.shape[0], seeds.size
         out = np.zeros((P, E, 3))
-        for p in range(P):
-            self.client.swap_genome(self._write_genome(genomes[p]))
-            out[p] = self.client.run_episodes(seeds)
+        jobs = self._jobs(P, E)
+        if len(self.clients) == 1:
+            self._work(0, genomes, seeds, out, jobs, [])
+        else:
+            self._run_in_parallel(genomes, seeds, out, jobs)
         return EpisodeResults(out[..., 0].copy(), out[..., 1].astype(np.int64),
                               out[..., 2].astype(bool))
+
+    def _jobs(self, P: int, E: int) -> list[tuple[int, slice]]:
+        """(genome, slice of the seeds) work units, genome-major: each graph swaps genomes
+        rarely; a genome's seeds are split only where there are fewer genomes than graphs
+        (e.g. ``lowg-evaluate`` of one genome)."""
+        parts = max(1, min(E, -(-len(self.clients) // P)))
+        bounds = np.linspace(0, E, parts + 1).round().astype(int)
+        return [(p, slice(a, b)) for p in range(P) for a, b in zip(bounds[:-1], bounds[1:])]
+
+    def _work(self, g: int, genomes, seeds, out, jobs: list, stop: list) -> None:
+        """Graph ``g`` takes jobs off the shared list until it is empty (or ``stop``)."""
+        client, current = self.clients[g], None
+        while jobs and not stop:
+            try:
+                p, rows = jobs.pop(0)
+            except IndexError:  # another graph took the last one
+                return
+            if current != p:
+                client.swap_genome(self._write_genome(g, genomes[p]))
+                current = p
+            for e in range(rows.start, rows.stop):
+                if stop:
+                    return
+                out[p, e] = client.run_episode(int(seeds[e]))
+
+    def _run_in_parallel(self, genomes, seeds, out, jobs) -> None:
+        stop = []
+        with ThreadPoolExecutor(len(self.clients), thread_name_prefix='lowg-graph') as pool:
+            futures = [pool.submit(self._work, g, genomes, seeds, out, jobs, stop)
+                       for g in range(len(self.clients))]
+            try:
+                for future in futures:
+                    future.result()
+            except BaseException:
+                stop.append(True)  # the others finish their episode and stop
+                raise
 
     def close(self) -> dict[str, int]:
         """Stop the nodes; name -> exit status (0: a clean shutdown)."""
         codes = {}
-        if self.client is not None:
-            self.client.close()
-            self.client = None
+        for client in self.clients:
+            client.close()
+        self.clients = []
         if self.graph is not None:
             codes = self.graph.stop()
         shutil.rmtree(self._dir, ignore_errors=True)
@@ -139,19 +209,21 @@ class GraphEvaluator:
 
 
 def bench(task: str = 'moon', arch: str = 'snn', steps: int = 1000, episodes: int = 3,
-          seed: int = 0) -> dict:
-    """Lockstep throughput of the graph (separate processes): control steps per second."""
+          seed: int = 0, graphs: int = 1) -> dict:
+    """Lockstep throughput through the graph (separate processes): control steps per
+    second of all ``graphs`` pairs together, each running ``episodes`` episodes."""
     from lowg_snn_controller import make_policy
 
     policy = make_policy(arch, 35, 13)
     genome = policy.init_genomes(np.random.default_rng(seed), 1)
-    seeds = np.arange(episodes) + seed
-    with GraphEvaluator(task, policy, steps=steps, reset_noise_scale=0.0) as evaluator:
-        evaluator.evaluate(genome, seeds[:1])  # warm up
+    seeds = np.arange(episodes * graphs) + seed
+    with GraphEvaluator(task, policy, steps=steps, reset_noise_scale=0.0,
+                        graphs=graphs) as evaluator:
+        evaluator.evaluate(genome, seeds[:graphs])  # warm up every pair
         start = time.perf_counter()
         results = evaluator.evaluate(genome, seeds)
         elapsed = time.perf_counter() - start
-    return {'task': task, 'arch': arch, 'episodes': int(episodes),
+    return {'task': task, 'arch': arch, 'graphs': int(graphs), 'episodes': int(seeds.size),
             'env_steps': results.env_steps, 'seconds': elapsed,
             'steps_per_s': results.env_steps / elapsed}
 
@@ -166,18 +238,23 @@ def main(argv=None) -> int:
         parser.add_argument('--task', default='moon')
         parser.add_argument('--arch', default='snn')
         parser.add_argument('--steps', type=int, default=1000)
-        parser.add_argument('--episodes', type=int, default=3)
+        parser.add_argument('--episodes', type=int, default=3, help='episodes per graph')
+        parser.add_argument('--graphs', type=int, default=1,
+                            help='sim + controller pairs side by side (default 1)')
         parser.add_argument('--json', action='store_true')
         args = parser.parse_args(argv)
         if not args.bench:
             parser.error('nothing to do: pass --bench')
-        figures = bench(args.task, args.arch, args.steps, args.episodes)
+        if args.episodes < 1 or args.steps < 1:
+            raise ValueError('--episodes and --steps must be >= 1')
+        figures = bench(args.task, args.arch, args.steps, args.episodes, graphs=args.graphs)
         if args.json:
             print(json.dumps(figures))
         else:
-            print(f'lockstep through the ROS graph ({figures["task"]}, {figures["arch"]}): '
-                  f'{figures["steps_per_s"]:.0f} steps/s ({figures["env_steps"]} steps in '
-                  f'{figures["seconds"]:.2f} s)')
+            pairs = 'one graph' if args.graphs == 1 else f'{args.graphs} graphs together'
+            print(f'lockstep through the ROS graph ({figures["task"]}, {figures["arch"]}, '
+                  f'{pairs}): {figures["steps_per_s"]:.0f} steps/s ({figures["env_steps"]} '
+                  f'steps in {figures["seconds"]:.2f} s)')
         return 0
 
     return _main()

@@ -19,23 +19,35 @@ import sys
 import time
 
 
+def _in_namespace(argv: list[str], namespace: str | None) -> list[str]:
+    """``argv`` with the node pushed into ``namespace`` (e.g. ``/lowg_1``; None: root)."""
+    if not namespace:
+        return argv
+    if not namespace.startswith('/'):
+        raise ValueError(f'namespace {namespace!r}: expected an absolute name such as /lowg_1')
+    return argv + ['--ros-args', '-r', f'__ns:={namespace}']
+
+
 def sim_command(task: str, mode: str = 'lockstep', *, seed: int | None = None,
                 max_steps: int | None = None, reset_noise_scale: float | None = None,
-                real_time_factor: float | None = None, autostart: bool = True) -> list[str]:
-    """The command line that starts the sim node in a new Python process."""
+                real_time_factor: float | None = None, autostart: bool = True,
+                namespace: str | None = None) -> list[str]:
+    """The command line that starts the sim node in a new Python process (in
+    ``namespace``: its topics and services then live under it)."""
     argv = [sys.executable, '-m', 'lowg_rover_sim.sim_node', '--task', task, '--mode', mode]
     for flag, value in (('--seed', seed), ('--max-steps', max_steps),
                         ('--reset-noise-scale', reset_noise_scale),
                         ('--real-time-factor', real_time_factor)):
         if value is not None:
             argv += [flag, repr(value)]
-    return argv if autostart else argv + ['--no-autostart']
+    return _in_namespace(argv if autostart else argv + ['--no-autostart'], namespace)
 
 
-def controller_command(genome: str | os.PathLike) -> list[str]:
-    """The command line that starts the controller node with ``genome``."""
-    return [sys.executable, '-m', 'lowg_snn_controller.controller_node', '--genome',
-            str(genome)]
+def controller_command(genome: str | os.PathLike, namespace: str | None = None) -> list[str]:
+    """The command line that starts the controller node with ``genome`` (in
+    ``namespace``, where it talks to the sim of that namespace)."""
+    return _in_namespace([sys.executable, '-m', 'lowg_snn_controller.controller_node',
+                          '--genome', str(genome)], namespace)
 
 
 class Graph:

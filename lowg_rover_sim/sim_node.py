@@ -2,11 +2,13 @@
 
 ``ros2 run lowg_rover_sim sim --task moon`` / ``lowg-sim --task moon [--mode realtime]``.
 
-Publishes (per control step, reliable, depth 10; stamps are sim time):
+Publishes (per control step, reliable, depth 10; stamps are sim time; names relative,
+so that ``--ros-args -r __ns:=/rover_1`` moves them all under ``/rover_1``):
 ``/joint_states`` (sensor_msgs/JointState, ``ACTUATED_JOINTS`` order, effort = the command
 applied), ``/imu`` (sensor_msgs/Imu, frame ``base_link``), ``/clock``
 (rosgraph_msgs/Clock), ``/odom`` (nav_msgs/Odometry, ``odom`` -> ``base_link``) and
-``/tf`` where ``tf2_msgs`` imports (a ROS install). Once, transient local:
+``/tf`` where ``tf2_msgs`` imports (a ROS install); these last three only in steps where
+they have a subscriber. Once, transient local:
 ``/robot_description`` (std_msgs/String, the URDF). At each episode end:
 ``~/episode_result`` (std_msgs/Float64MultiArray ``[return, length, failure (0/1),
 episode_seed, episode_id]``, the same numbers ``BatchEvaluator`` gives; reliable,
@@ -161,21 +163,21 @@ def _make_node_class():
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
             # No QoS-event waitables on the per-step topics: each one costs every spin.
             quiet = {'event_callbacks': PublisherEventCallbacks(use_default_callbacks=False)}
-            self._joint_pub = self.create_publisher(JointState, '/joint_states', qos, **quiet)
-            self._imu_pub = self.create_publisher(Imu, '/imu', qos, **quiet)
-            self._clock_pub = self.create_publisher(Clock, '/clock', qos, **quiet)
-            self._odom_pub = self.create_publisher(Odometry, '/odom', qos, **quiet)
-            self._tf_pub = (self.create_publisher(TFMessage, '/tf', qos, **quiet)
+            self._joint_pub = self.create_publisher(JointState, 'joint_states', qos, **quiet)
+            self._imu_pub = self.create_publisher(Imu, 'imu', qos, **quiet)
+            self._clock_pub = self.create_publisher(Clock, 'clock', qos, **quiet)
+            self._odom_pub = self.create_publisher(Odometry, 'odom', qos, **quiet)
+            self._tf_pub = (self.create_publisher(TFMessage, 'tf', qos, **quiet)
                             if TFMessage is not None else None)
             results = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
             self._result_pub = self.create_publisher(Float64MultiArray, '~/episode_result',
                                                      results)
-            description = self.create_publisher(String, '/robot_description', latched)
+            description = self.create_publisher(String, 'robot_description', latched)
             description.publish(String(data=resource_path('urdf', 'rover.urdf').read_text()))
             self._description_pub = description
             self.create_subscription(
-                Float64MultiArray, '/effort_controller/commands', self._on_command, qos,
+                Float64MultiArray, 'effort_controller/commands', self._on_command, qos,
                 event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
             self.create_service(Trigger, '~/reset', self._on_reset)
             self.create_service(SetBool, '~/pause', self._on_pause)
@@ -317,8 +319,10 @@ def _make_node_class():
 
         def _publish_state(self):
             """Publish the current instant: /joint_states and /imu first (what a lockstep
-            controller waits for), then /clock, /odom and /tf. The message objects are
-            made once and refilled (publish() serialises them at once)."""
+            controller waits for), then /clock, /odom and /tf, each of these three only
+            while it has a subscriber (a lockstep evaluation does not pay for them). The
+            message objects are made once and refilled (publish() serialises them at
+            once)."""
             t = telemetry_from_env(self.env, 0, self._efforts)
             stamp = _time_msg(t.time_s)
             self._observation_stamp = f'{stamp.sec}.{stamp.nanosec:09d}'
@@ -336,9 +340,14 @@ def _make_node_class():
             a.x, a.y, a.z = (float(v) for v in t.imu_linear_acceleration)
             self._joint_pub.publish(joints)
             self._imu_pub.publish(imu)
-            self._clock_msg.clock = stamp
-            self._clock_pub.publish(self._clock_msg)
+            if self._clock_pub.get_subscription_count():
+                self._clock_msg.clock = stamp
+                self._clock_pub.publish(self._clock_msg)
             if not self._publish_odom:
+                return
+            odom_wanted = self._odom_pub.get_subscription_count() > 0
+            tf_wanted = self._tf_pub is not None and self._tf_pub.get_subscription_count() > 0
+            if not (odom_wanted or tf_wanted):
                 return
             odom = self._odom_msg
             odom.header.stamp = stamp
@@ -348,8 +357,9 @@ def _make_node_class():
             v, w = odom.twist.twist.linear, odom.twist.twist.angular
             v.x, v.y, v.z = (float(x) for x in t.body_linear_velocity)
             w.x, w.y, w.z = (float(x) for x in t.body_angular_velocity)
-            self._odom_pub.publish(odom)
-            if self._tf_pub is not None:
+            if odom_wanted:
+                self._odom_pub.publish(odom)
+            if tf_wanted:
                 tf = self._tf_msg.transforms[0]
                 tf.header.stamp = stamp
                 tf.transform.translation.x = p.x

@@ -99,11 +99,11 @@ def _make_node_class():
             # No QoS-event waitables on the per-step topics: each one costs every spin.
             quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
             self._pub = self.create_publisher(
-                Float64MultiArray, '/effort_controller/commands', qos,
+                Float64MultiArray, 'effort_controller/commands', qos,
                 event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
-            self.create_subscription(JointState, '/joint_states', self._on_joints, qos,
+            self.create_subscription(JointState, 'joint_states', self._on_joints, qos,
                                      event_callbacks=quiet)
-            self.create_subscription(Imu, '/imu', self._on_imu, qos, event_callbacks=quiet)
+            self.create_subscription(Imu, 'imu', self._on_imu, qos, event_callbacks=quiet)
             self.get_logger().info(f'{self.policy.arch} controller ready: {path} '
                                    f'({self.policy.genome_size} genes, task {record.task})')
 

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from lowg_evolution.evaluate_cli import main
 from lowg_snn_controller import make_policy, save_genome
@@ -61,3 +62,10 @@ def test_a_genome_for_another_task_is_refused(tmp_path, capsys):
     path = genome_file(tmp_path / 'a.npz', 0)
     assert main(['--genome', str(path), '--task', 'ant', '--episodes', '1']) == 2
     assert 'task' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('extra', [['--graphs', '2'], ['--graph', '--graphs', '0']])
+def test_graph_count_needs_graph_and_a_positive_count(tmp_path, capsys, extra):
+    path = genome_file(tmp_path / 'g.npz', 0)
+    assert main(['--genome', str(path), '--episodes', '1'] + extra) == 2
+    assert '--graphs' in capsys.readouterr().err
