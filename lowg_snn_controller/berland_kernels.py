@@ -6,18 +6,19 @@ cache finds them again in the next process (kernels that close over other kernel
 recompiled every time).
 """
 import numba
+import numpy as np
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False, inline='always')
 def update(m, t, current, a, b, c):
-    """berland_step for one neuron: (new m, new t, spike); the same operations."""
+    """berland_step for one neuron: (new m, new t, spike); the same operations. Written
+    with selects instead of a branch (both sides are cheap), so that the neuron loops
+    vectorise and a spike costs no mispredicted branch."""
     feed = m + current
-    if feed >= t:
-        threshold = t + b * feed
-        return 0.0, threshold + (c - threshold) * b / 2, True
+    spike = feed >= t
     memory = a * feed
-    threshold = t + b * memory
-    return memory, threshold + (c - threshold) * b / 2, False
+    threshold = t + b * (feed if spike else memory)
+    return (0.0 if spike else memory), threshold + (c - threshold) * b / 2, spike
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
@@ -38,31 +39,36 @@ def neurons(m, t, current, a, b, c, new_m, new_t, spikes):
 def layer(sa, sb, sc, weight, m, t, a, b, c, new_m, new_t, spikes, current):
     """Neurons fed by binary spikes: current = concat(sa, sb, sc) @ weight, summed row
     by row in input order (as spike_linear), then the update. ``current``: (E, N)
-    scratch. The weight row of an input is read once per individual, for all its
-    episodes."""
+    scratch (its first row holds one episode's current). The inputs that spiked are
+    listed first, so the row adds run without a branch per input."""
     population, episodes, size = m.shape
     ka, kb, kc = sa.shape[2], sb.shape[2], sc.shape[2]
     per_row = a.shape[1] > 1
+    total = current[0]
+    fired = np.empty(ka + kb + kc, dtype=np.int64)
     for p in range(population):
-        current[:, :] = 0.0
-        for k in range(ka):
-            for e in range(episodes):
-                if sa[p, e, k]:
-                    for j in range(size):
-                        current[e, j] += weight[p, k, j]
-        for k in range(kb):
-            for e in range(episodes):
-                if sb[p, e, k]:
-                    for j in range(size):
-                        current[e, j] += weight[p, ka + k, j]
-        for k in range(kc):
-            for e in range(episodes):
-                if sc[p, e, k]:
-                    for j in range(size):
-                        current[e, j] += weight[p, ka + kb + k, j]
+        w = weight[p]
         for e in range(episodes):
+            n = 0
+            for k in range(ka):
+                if sa[p, e, k]:
+                    fired[n] = k
+                    n += 1
+            for k in range(kb):
+                if sb[p, e, k]:
+                    fired[n] = ka + k
+                    n += 1
+            for k in range(kc):
+                if sc[p, e, k]:
+                    fired[n] = ka + kb + k
+                    n += 1
+            for j in range(size):
+                total[j] = 0.0
+            for i in range(n):
+                row = w[fired[i]]
+                for j in range(size):
+                    total[j] += row[j]
             r = e if per_row else 0
             for j in range(size):
                 new_m[p, e, j], new_t[p, e, j], spikes[p, e, j] = update(
-                    m[p, e, j], t[p, e, j], current[e, j], a[p, r, j], b[p, r, j],
-                    c[p, r, j])
+                    m[p, e, j], t[p, e, j], total[j], a[p, r, j], b[p, r, j], c[p, r, j])

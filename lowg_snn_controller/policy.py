@@ -66,6 +66,7 @@ class Policy:
         self.genome_size = self.network.layout.size
         self.layout: dict[str, slice] = dict(self.network.layout.slices)
         self._fillers: dict[tuple[int, int], dict[str, np.ndarray]] = {}
+        self._checked_shapes: dict[tuple[int, int], dict[str, tuple]] = {}
 
     def __repr__(self):
         return (f'Policy(arch={self.arch!r}, obs_dim={self.obs_dim}, act_dim={self.act_dim}, '
@@ -104,6 +105,9 @@ class Policy:
         return self.network.initial_state(int(population), int(episodes))
 
     def _check_state(self, state: Mapping, population: int, episodes: int):
+        if self._checked_shapes.get((population, episodes)) == {
+                name: np.shape(value) for name, value in state.items()}:
+            return  # the shapes of the last good state of this batch: the common case
         expected = self.network.state_shapes()
         if set(state) != set(expected):
             raise ValueError(
@@ -113,6 +117,10 @@ class Policy:
                 raise ValueError(
                     f'state[{name!r}]: expected shape {(population, episodes) + shape}, '
                     f'got {np.shape(state[name])}')
+        if len(self._checked_shapes) > 8:
+            self._checked_shapes.clear()
+        self._checked_shapes[(population, episodes)] = {
+            name: np.shape(value) for name, value in state.items()}
 
     def step(self, params: PolicyParams, state: Mapping, obs: np.ndarray):
         """One control step: ``obs (P, E, obs_dim)`` -> ``(action (P, E, act_dim), state)``."""
@@ -127,7 +135,7 @@ class Policy:
         population, episodes = obs.shape[:2]
         self._check_state(state, population, episodes)
         clip = self.config['common']['obs_clip']
-        obs = np.clip(obs, -clip, clip)  # +-inf -> +-clip; NaN stays NaN ...
+        obs = np.minimum(np.maximum(obs, -clip), clip)  # +-inf -> +-clip; NaN stays NaN ...
         if np.isnan(obs.sum()):
             obs[np.isnan(obs)] = 0.0  # ... and becomes 0
         rows = padded_rows(episodes)
@@ -138,7 +146,10 @@ class Policy:
                 [obs, np.zeros((population, rows - episodes, self.obs_dim))], axis=1)
         arrays = self.network.expand(params.arrays, rows, params.expanded)
         action, new_state = self.network.step(arrays, state, obs)
-        action = np.clip(np.nan_to_num(action[:, :episodes], nan=0.0), -1.0, 1.0)
+        action = action[:, :episodes]
+        if not np.isfinite(action.sum()):  # an absurd genome: NaN -> 0, +-inf -> +-1
+            action = np.nan_to_num(action, nan=0.0)
+        action = np.minimum(np.maximum(action, -1.0), 1.0)
         if rows != episodes:
             new_state = {k: v[:, :episodes] for k, v in new_state.items()}
         return action, new_state

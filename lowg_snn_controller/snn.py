@@ -18,7 +18,9 @@ evolved per neuron and clipped to the model's bounds (neurons.py).
 Output decoding ("Function of the output spikes"): L3 spikes of the last
 ``spike_train_length`` steps (N) are kept in the state; ``frequency = count / N`` in
 ``[0, 1]`` and ``action = sin(gain * frequency)`` with an evolved per-output ``gain``
-(clipped to ``gain_bounds``). No spikes -> frequency 0 -> action exactly 0.
+(clipped to ``gain_bounds``). No spikes -> frequency 0 -> action exactly 0. The count
+takes only N + 1 values, so the N + 1 actions of each output are computed once per
+unpack (``out.sine_table``) and a step looks its action up.
 
 State (leading axes ``(P, E)``): ``l{k}.<neuron state>`` (e.g. ``l1.m``, ``l1.t``),
 ``l2.spikes``, ``l3.spikes`` (bool, previous step), ``l3.train (P, E, N, act_dim)`` bool,
@@ -129,13 +131,53 @@ class SNNNetwork(Network):
                                       spikes=[spikes1, state['l2.spikes'], state['l3.spikes']])
         spikes3 = self._spiking_layer('l3', params, state, new_state,
                                       spikes=[spikes2, state['l3.spikes']])
-        # spike train of the last N steps (oldest first) and its running spike count
-        train = state['l3.train']
-        count = state['l3.count'] + spikes3
-        count -= train[:, :, 0]
-        new_state['l3.train'] = np.concatenate([train[:, :, 1:], spikes3[:, :, None, :]], axis=2)
-        new_state['l3.count'] = count
         new_state['l2.spikes'] = spikes2
         new_state['l3.spikes'] = spikes3
-        action = np.sin(params['out.gain'] * (count / train.shape[2]))
+        action, new_state['l3.train'], new_state['l3.count'] = self.decode(
+            state['l3.train'], spikes3, state['l3.count'], params['out.sine_table'])
         return action, new_state
+
+    def prepare(self, arrays):
+        """Step-ready parameters, plus ``out.sine_table (P, N + 1, A)``: the action
+        ``sin(gain * (k / N))`` of each spike count k, made once per unpack (the same
+        operations as decoding each step, so the same bits)."""
+        params = super().prepare(arrays)
+        length = self.config['snn']['spike_train_length']
+        frequencies = (np.arange(length + 1) / length)[None, :, None]
+        params['out.sine_table'] = np.sin(params['out.gain'] * frequencies)
+        return params
+
+    @staticmethod
+    def decode(train, spikes, count, sine_table):
+        """Output decoding ("Function of the output spikes"): shift this step's spikes
+        into the trains of the last N steps (oldest first) and keep their running count;
+        the action is ``sine_table[count]`` = ``sin(gain * count / N)``.
+
+        Returns ``(action (P, E, A), new train, new count)``; the inputs are not written.
+        """
+        kernel = decoding_kernel()
+        if kernel is not None and train.flags.c_contiguous and count.dtype == np.int64:
+            new_train, new_count = np.empty_like(train), np.empty_like(count)
+            new_train[:, :, :-1] = train[:, :, 1:]
+            action = np.empty(count.shape)
+            kernel(train, np.ascontiguousarray(spikes), np.ascontiguousarray(count),
+                   sine_table, new_train, new_count, action)
+            return action, new_train, new_count
+        new_count = count + spikes
+        new_count -= train[:, :, 0]
+        new_train = np.concatenate([train[:, :, 1:], spikes[:, :, None, :]], axis=2)
+        return np.take_along_axis(sine_table, new_count, axis=1), new_train, new_count
+
+
+_DECODING_KERNEL = []
+
+
+def decoding_kernel():
+    """The compiled decoding kernel, or None without numba (numpy then, same results)."""
+    if not _DECODING_KERNEL:
+        try:
+            from .decoding_kernels import decode
+        except ImportError:
+            decode = None
+        _DECODING_KERNEL.append(decode)
+    return _DECODING_KERNEL[0]
