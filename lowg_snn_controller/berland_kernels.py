@@ -45,23 +45,20 @@ def layer(sa, sb, sc, weight, m, t, a, b, c, new_m, new_t, spikes, current):
     ka, kb, kc = sa.shape[2], sb.shape[2], sc.shape[2]
     per_row = a.shape[1] > 1
     total = current[0]
-    fired = np.empty(ka + kb + kc, dtype=np.int64)
+    fired = np.empty(ka + kb + kc + 1, dtype=np.int64)
     for p in range(population):
         w = weight[p]
         for e in range(episodes):
             n = 0
             for k in range(ka):
-                if sa[p, e, k]:
-                    fired[n] = k
-                    n += 1
+                fired[n] = k  # kept only where the input spiked: no branch
+                n += sa[p, e, k]
             for k in range(kb):
-                if sb[p, e, k]:
-                    fired[n] = ka + k
-                    n += 1
+                fired[n] = ka + k  # kept only where the input spiked: no branch
+                n += sb[p, e, k]
             for k in range(kc):
-                if sc[p, e, k]:
-                    fired[n] = ka + kb + k
-                    n += 1
+                fired[n] = ka + kb + k  # kept only where the input spiked: no branch
+                n += sc[p, e, k]
             for j in range(size):
                 total[j] = 0.0
             for i in range(n):
