@@ -131,6 +131,30 @@ def test_snn_no_spikes_means_zero_action():
     assert np.abs(run(policy, genomes, observations)).max() > 0.1
 
 
+def test_snn_decoding_is_sine_of_gain_times_spike_frequency():
+    """Thesis 2.3.1 "Function of the output spikes": the compiled decoding (train shift,
+    running count, sine-table lookup) gives the literal rule's bits, as numpy does."""
+    from lowg_snn_controller.snn import decoding_kernel
+
+    policy = make_policy('snn', 8, 3, {'snn': {'spike_train_length': 7}})
+    rng = np.random.default_rng(4)
+    params = policy.unpack(policy.init_genomes(rng, 5)).arrays
+    train = rng.random((5, 6, 7, 3)) < 0.3
+    spikes = rng.random((5, 6, 3)) < 0.3
+    count = train.sum(axis=2, dtype=np.int64)
+    action, new_train, new_count = policy.network.decode(train, spikes, count,
+                                                         params['out.sine_table'])
+    expected_train = np.concatenate([train[:, :, 1:], spikes[:, :, None]], axis=2)
+    assert np.array_equal(new_train, expected_train)
+    assert np.array_equal(new_count, expected_train.sum(axis=2))
+    assert np.array_equal(action, np.sin(params['out.gain'] * (new_count / 7)))
+    if decoding_kernel() is not None:  # the numpy fallback gives the same bits
+        fallback = policy.network.decode(train, spikes, count.astype(np.int32),
+                                         params['out.sine_table'])
+        for got, want in zip(fallback, (action, new_train, new_count)):
+            assert np.array_equal(got, want)
+
+
 @pytest.mark.parametrize('arch', ARCHS)
 def test_actions_bounded_and_finite_for_bad_observations(arch):
     policy = make_policy(arch, 6, 2)
