@@ -98,6 +98,23 @@ def test_graph_evaluator_stalled_controller_times_out(tmp_path):
     assert codes == {'sim': 0, 'controller': 0}
 
 
+def test_two_graphs_one_stalled_controller_times_out_and_both_stop(tmp_path):
+    """With graphs side by side, a pair whose controller stalls ends the evaluation with
+    the same clear error (raised from its thread), the other pair stops after its
+    episode, and every node still shuts down cleanly."""
+    policy = snn_policy()
+    genomes = policy.init_genomes(np.random.default_rng(1), 4)
+    evaluator = GraphEvaluator(TASK, policy, steps=20, timeout_s=2.0, graphs=2)
+    try:
+        assert (evaluator.evaluate(genomes, [5]).lengths == 20).all()
+        evaluator.graph.processes['controller_1'].send_signal(signal.SIGSTOP)
+        with pytest.raises(TimeoutError, match=r'/lowg_1/lowg_(controller|sim).*within 2 s'):
+            evaluator.evaluate(genomes, [5, 6])
+    finally:
+        codes = evaluator.close()
+    assert codes == {'sim': 0, 'controller': 0, 'sim_1': 0, 'controller_1': 0}
+
+
 def test_realtime_topics_and_watchdog(tmp_path):
     from nav_msgs.msg import Odometry
     from rclpy.qos import DurabilityPolicy, QoSProfile
