@@ -114,9 +114,9 @@ class GraphEvaluator:
                 from lowg_rover_sim.cli import GraphError
 
                 raise GraphError(f'the graph did not come up:\n{self.graph.describe()}')
-            for g, namespace in enumerate(namespaces):
+            for namespace in namespaces:
                 client = EvolutionClient(timeout_s=timeout_s, describe=self.graph.describe,
-                                         namespace=namespace, node_name=f'lowg_evolution_{g}')
+                                         namespace=namespace)  # /<namespace>/lowg_evolution
                 self.clients.append(client)
                 client.wait_for_graph(startup_timeout_s, alive=lambda: not self.graph.exited())
         except BaseException:
