@@ -60,7 +60,7 @@ class EvolutionClient:
         rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
         # the nodes' full names: /lowg_sim, or /<namespace>/lowg_sim for a graph started
         # in a namespace (GraphEvaluator(graphs=N) runs N graphs side by side)
-        self.namespace = namespace.rstrip('/')
+        self.namespace = '/' + namespace.strip('/') if namespace.strip('/') else ''
         self.sim = f'{self.namespace}/{SIM}'
         self.controller = f'{self.namespace}/{CONTROLLER}'
         self.node = Node(node_name, context=self._context, namespace=self.namespace or None)

@@ -24,7 +24,7 @@ in lockstep mode, and the controller must run a genome of the evolved architectu
 throughput.
 """
 import argparse
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 import json
 from pathlib import Path
 import shutil
@@ -77,8 +77,10 @@ class GraphEvaluator:
                              f'{policy.act_dim}, the rover has 35 / 13')
         if steps is not None and int(steps) < 1:
             raise ValueError(f'steps must be >= 1, got {steps}')
-        if isinstance(graphs, bool) or int(graphs) != graphs or not 1 <= graphs <= 64:
+        if not isinstance(graphs, (int, np.integer)) or isinstance(graphs, bool) \
+                or not 1 <= graphs <= 64:
             raise ValueError(f'graphs must be an integer in [1, 64], got {graphs!r}')
+        graphs = int(graphs)
         if attach and graphs != 1:
             raise ValueError('attach drives one running graph: graphs must be 1')
         self.task_name = task
@@ -88,7 +90,7 @@ class GraphEvaluator:
         self.timeout_s = float(timeout_s)
         self._save = save_genome
         self._dir = Path(tempfile.mkdtemp(prefix='lowg-graph-'))
-        self._swaps = [0] * int(graphs)
+        self._swaps = [0] * graphs
         self.graph = None
         self.clients = []
         if attach:
@@ -146,7 +148,7 @@ class GraphEvaluator:
                              f'{self.policy.genome_size})')
         P, E = genomes.shape[0], seeds.size
         out = np.zeros((P, E, 3))
-        jobs = self._jobs(P, E)
+        jobs = self._jobs(P, E) if P else []
         if len(self.clients) == 1:
             self._work(0, genomes, seeds, out, jobs, [])
         else:
@@ -163,42 +165,56 @@ class GraphEvaluator:
         return [(p, slice(a, b)) for p in range(P) for a, b in zip(bounds[:-1], bounds[1:])]
 
     def _work(self, g: int, genomes, seeds, out, jobs: list, stop: list) -> None:
-        """Graph ``g`` takes jobs off the shared list until it is empty (or ``stop``)."""
+        """Graph ``g`` takes jobs off the shared list until it is empty or ``stop`` is
+        set; a failure sets ``stop`` at once, so that the other graphs end after their
+        current episode."""
         client, current = self.clients[g], None
-        while jobs and not stop:
-            try:
-                p, rows = jobs.pop(0)
-            except IndexError:  # another graph took the last one
-                return
-            if current != p:
-                client.swap_genome(self._write_genome(g, genomes[p]))
-                current = p
-            for e in range(rows.start, rows.stop):
-                if stop:
+        try:
+            while jobs and not stop:
+                try:
+                    p, rows = jobs.pop(0)
+                except IndexError:  # another graph took the last one
                     return
-                out[p, e] = client.run_episode(int(seeds[e]))
+                if current != p:
+                    client.swap_genome(self._write_genome(g, genomes[p]))
+                    current = p
+                for e in range(rows.start, rows.stop):
+                    if stop:
+                        return
+                    out[p, e] = client.run_episode(int(seeds[e]))
+        except BaseException:
+            stop.append(g)
+            raise
 
     def _run_in_parallel(self, genomes, seeds, out, jobs) -> None:
+        """One thread per graph; the first failure (or Ctrl-C here) stops the others
+        after their current episode and is raised once they have."""
         stop = []
         with ThreadPoolExecutor(len(self.clients), thread_name_prefix='lowg-graph') as pool:
             futures = [pool.submit(self._work, g, genomes, seeds, out, jobs, stop)
                        for g in range(len(self.clients))]
             try:
-                for future in futures:
-                    future.result()
+                wait(futures, return_when=FIRST_EXCEPTION)
             except BaseException:
-                stop.append(True)  # the others finish their episode and stop
+                stop.append(-1)
                 raise
+            for future in futures:
+                future.result()  # the first graph's error, if any (the pool has joined)
 
     def close(self) -> dict[str, int]:
         """Stop the nodes; name -> exit status (0: a clean shutdown)."""
         codes = {}
-        for client in self.clients:
-            client.close()
-        self.clients = []
-        if self.graph is not None:
-            codes = self.graph.stop()
-        shutil.rmtree(self._dir, ignore_errors=True)
+        clients, self.clients = self.clients, []
+        try:
+            for client in clients:
+                try:
+                    client.close()
+                except Exception:  # noqa: BLE001 - the nodes must be stopped all the same
+                    pass
+        finally:
+            if self.graph is not None:
+                codes = self.graph.stop()
+            shutil.rmtree(self._dir, ignore_errors=True)
         return codes
 
     def __enter__(self):

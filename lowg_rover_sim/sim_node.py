@@ -176,9 +176,10 @@ def _make_node_class():
             description = self.create_publisher(String, 'robot_description', latched)
             description.publish(String(data=resource_path('urdf', 'rover.urdf').read_text()))
             self._description_pub = description
-            self.create_subscription(
+            self._command_topic = self.create_subscription(
                 Float64MultiArray, 'effort_controller/commands', self._on_command, qos,
-                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False)
+            ).topic_name  # resolved: /effort_controller/commands, or under the namespace
             self.create_service(Trigger, '~/reset', self._on_reset)
             self.create_service(SetBool, '~/pause', self._on_pause)
             self.create_service(Trigger, '~/step', self._on_step)
@@ -378,7 +379,7 @@ def _make_node_class():
             if problem is not None:
                 self.dropped_commands += 1
                 self.get_logger().warn(
-                    f'dropped a command on /effort_controller/commands: {problem} '
+                    f'dropped a command on {self._command_topic}: {problem} '
                     f'({self.dropped_commands} dropped so far)', throttle_duration_sec=1.0)
                 return
             if self.mode == 'realtime':

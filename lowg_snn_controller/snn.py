@@ -134,7 +134,8 @@ class SNNNetwork(Network):
         new_state['l2.spikes'] = spikes2
         new_state['l3.spikes'] = spikes3
         action, new_state['l3.train'], new_state['l3.count'] = self.decode(
-            state['l3.train'], spikes3, state['l3.count'], params['out.sine_table'])
+            state['l3.train'], spikes3, state['l3.count'], params['out.sine_table'],
+            params['out.gain'])
         return action, new_state
 
     def prepare(self, arrays):
@@ -148,10 +149,10 @@ class SNNNetwork(Network):
         return params
 
     @staticmethod
-    def decode(train, spikes, count, sine_table):
+    def decode(train, spikes, count, sine_table, gain):
         """Output decoding ("Function of the output spikes"): shift this step's spikes
         into the trains of the last N steps (oldest first) and keep their running count;
-        the action is ``sine_table[count]`` = ``sin(gain * count / N)``.
+        the action is ``sine_table[count]`` = ``sin(gain * (count / N))``.
 
         Returns ``(action (P, E, A), new train, new count)``; the inputs are not written.
         """
@@ -161,11 +162,14 @@ class SNNNetwork(Network):
             new_train[:, :, :-1] = train[:, :, 1:]
             action = np.empty(count.shape)
             kernel(train, np.ascontiguousarray(spikes), np.ascontiguousarray(count),
-                   sine_table, new_train, new_count, action)
+                   sine_table, np.ascontiguousarray(gain), new_train, new_count, action)
             return action, new_train, new_count
         new_count = count + spikes
         new_count -= train[:, :, 0]
         new_train = np.concatenate([train[:, :, 1:], spikes[:, :, None, :]], axis=2)
+        length = train.shape[2]
+        if new_count.min(initial=0) < 0 or new_count.max(initial=0) > length:
+            return np.sin(gain * (new_count / length)), new_train, new_count  # the rule
         return np.take_along_axis(sine_table, new_count, axis=1), new_train, new_count
 
 

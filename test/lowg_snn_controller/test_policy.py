@@ -143,16 +143,23 @@ def test_snn_decoding_is_sine_of_gain_times_spike_frequency():
     spikes = rng.random((5, 6, 3)) < 0.3
     count = train.sum(axis=2, dtype=np.int64)
     action, new_train, new_count = policy.network.decode(train, spikes, count,
-                                                         params['out.sine_table'])
+                                                         params['out.sine_table'],
+                                                         params['out.gain'])
     expected_train = np.concatenate([train[:, :, 1:], spikes[:, :, None]], axis=2)
     assert np.array_equal(new_train, expected_train)
     assert np.array_equal(new_count, expected_train.sum(axis=2))
     assert np.array_equal(action, np.sin(params['out.gain'] * (new_count / 7)))
     if decoding_kernel() is not None:  # the numpy fallback gives the same bits
         fallback = policy.network.decode(train, spikes, count.astype(np.int32),
-                                         params['out.sine_table'])
+                                         params['out.sine_table'], params['out.gain'])
         for got, want in zip(fallback, (action, new_train, new_count)):
             assert np.array_equal(got, want)
+    # a count no train can hold (a state built by hand) still follows the rule
+    count[0, 0, 0] = 50
+    action, _, new_count = policy.network.decode(train, spikes, count, params['out.sine_table'],
+                                                 params['out.gain'])
+    gain = params['out.gain'][0, 0, 0]
+    assert np.isclose(action[0, 0, 0], np.sin(gain * new_count[0, 0, 0] / 7))
 
 
 @pytest.mark.parametrize('arch', ARCHS)

@@ -104,7 +104,6 @@ def test_bad_commands_dropped_counted_and_sim_keeps_running(graph, genomes):
     assert 'Traceback' not in log
 
 
-
 def test_two_graphs_side_by_side_equal_headless(policy, genomes):
     """Two sim + controller pairs in namespaces /lowg_0 and /lowg_1 share the episodes out
     (by genome, and by seed for a single genome) and give the headless results."""
