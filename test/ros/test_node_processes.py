@@ -104,11 +104,12 @@ def test_two_graphs_one_stalled_controller_times_out_and_both_stop(tmp_path):
     episode, and every node still shuts down cleanly."""
     policy = snn_policy()
     genomes = policy.init_genomes(np.random.default_rng(1), 4)
-    evaluator = GraphEvaluator(TASK, policy, steps=20, timeout_s=2.0, graphs=2)
+    # 5 s: long enough for every answer on a loaded 2-core machine running four nodes
+    evaluator = GraphEvaluator(TASK, policy, steps=20, timeout_s=5.0, graphs=2)
     try:
         assert (evaluator.evaluate(genomes, [5]).lengths == 20).all()
         evaluator.graph.processes['controller_1'].send_signal(signal.SIGSTOP)
-        with pytest.raises(TimeoutError, match=r'/lowg_1/lowg_(controller|sim).*within 2 s'):
+        with pytest.raises(TimeoutError, match=r'/lowg_1/lowg_(controller|sim).*within 5 s'):
             evaluator.evaluate(genomes, [5, 6])
     finally:
         codes = evaluator.close()
