@@ -8,6 +8,7 @@ common:
   obs_clip: 1000.0          # NaN observations -> 0, +-inf and larger values -> +-obs_clip
   weight_init_scale: 1.0    # initial weights ~ N(0, (scale / sqrt(fan_in))^2)
   bias_init_std: 0.1        # initial biases ~ N(0, std^2)
+  dtype: float64            # the networks' arithmetic: float64, or float32 (SNN step ~15% faster)
 
 mlp:
   history: 4                # (thesis) input = the last 4 observations concatenated

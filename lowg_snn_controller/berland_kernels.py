@@ -10,7 +10,7 @@ import numpy as np
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False, inline='always')
-def update(m, t, current, a, b, c):
+def update(m, t, current, a, b, c, two):
     """berland_step for one neuron: (new m, new t, spike); the same operations. Written
     with selects instead of a branch (both sides are cheap), so that the neuron loops
     vectorise and a spike costs no mispredicted branch."""
@@ -18,12 +18,14 @@ def update(m, t, current, a, b, c):
     spike = feed >= t
     memory = a * feed
     threshold = t + b * (feed if spike else memory)
-    return (0.0 if spike else memory), threshold + (c - threshold) * b / 2, spike
+    zero = two - two  # 0 in the arrays' dtype: a literal 0.0 would make it float64
+    return (zero if spike else memory), threshold + (c - threshold) * b / two, spike
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
-def neurons(m, t, current, a, b, c, new_m, new_t, spikes):
-    """(P, E, N) state and current; (P, 1 or E, N) parameters."""
+def neurons(m, t, current, a, b, c, two, new_m, new_t, spikes):
+    """(P, E, N) state and current; (P, 1 or E, N) parameters; ``two``: ``[2]`` in the
+    arrays' dtype (float32 or float64: the arithmetic stays in it)."""
     population, episodes, size = m.shape
     per_row = a.shape[1] > 1
     for p in range(population):
@@ -32,11 +34,11 @@ def neurons(m, t, current, a, b, c, new_m, new_t, spikes):
             for j in range(size):
                 new_m[p, e, j], new_t[p, e, j], spikes[p, e, j] = update(
                     m[p, e, j], t[p, e, j], current[p, e, j], a[p, r, j], b[p, r, j],
-                    c[p, r, j])
+                    c[p, r, j], two[0])
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
-def layer(sa, sb, sc, weight, m, t, a, b, c, new_m, new_t, spikes, current):
+def layer(sa, sb, sc, weight, m, t, a, b, c, two, new_m, new_t, spikes, current):
     """Neurons fed by binary spikes: current = concat(sa, sb, sc) @ weight, summed row
     by row in input order (as spike_linear), then the update. ``current``: (E, N)
     scratch (its first row holds one episode's current). The inputs that spiked are
@@ -68,4 +70,5 @@ def layer(sa, sb, sc, weight, m, t, a, b, c, new_m, new_t, spikes, current):
             r = e if per_row else 0
             for j in range(size):
                 new_m[p, e, j], new_t[p, e, j], spikes[p, e, j] = update(
-                    m[p, e, j], t[p, e, j], total[j], a[p, r, j], b[p, r, j], c[p, r, j])
+                    m[p, e, j], t[p, e, j], total[j], a[p, r, j], b[p, r, j], c[p, r, j],
+                    two[0])

@@ -25,6 +25,7 @@ from typing import Any, Mapping
 import yaml
 
 CONFIG_NAME = 'controllers.yaml'
+DTYPES = ('float32', 'float64')
 PI = math.pi
 
 
@@ -38,6 +39,7 @@ DEFAULTS: dict[str, Any] = {
         'obs_clip': 1000.0,  # observations: NaN -> 0, +-inf and beyond -> +-obs_clip
         'weight_init_scale': 1.0,  # weights ~ N(0, (scale / sqrt(fan_in))^2)
         'bias_init_std': 0.1,  # biases ~ N(0, std^2)
+        'dtype': 'float64',  # the networks' arithmetic: float64, or float32 (faster)
     },
     'mlp': {
         'history': 4,  # thesis 4.1: last 4 observations concatenated
@@ -168,6 +170,9 @@ def validate(overrides: Mapping | None, base: Mapping | None = None) -> dict:
     config = _merge('', base, overrides)
     from .neurons import NEURON_MODELS  # local import: neurons does not need config
 
+    if config['common']['dtype'] not in DTYPES:
+        raise ValueError(f'common.dtype: expected one of {", ".join(DTYPES)}, got '
+                         f'{config["common"]["dtype"]!r}')
     model = config['snn']['neuron_model']
     if model not in NEURON_MODELS:
         raise ValueError(

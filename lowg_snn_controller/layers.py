@@ -34,8 +34,8 @@ def linear(x: np.ndarray, weight: np.ndarray, bias: np.ndarray | None = None) ->
     """Per-individual affine map, batch invariant.
 
     Args:
-        x: ``(P, E, K)`` float64, ``E`` a multiple of :data:`GEMM_BLOCK_ROWS`.
-        weight: ``(P, K, N)`` float64, C-contiguous.
+        x: ``(P, E, K)`` float32 or float64, ``E`` a multiple of :data:`GEMM_BLOCK_ROWS`.
+        weight: ``(P, K, N)`` of the same dtype, C-contiguous.
         bias: broadcastable to ``(P, E, N)`` (``(P, 1, N)`` or ``(P, E, N)``), or None.
 
     Returns:
@@ -111,22 +111,27 @@ def spike_linear(spikes: list[np.ndarray], weight: np.ndarray) -> np.ndarray:
 
     Args:
         spikes: one to three bool arrays ``(P, E, K_i)``, concatenated along the last axis.
-        weight: ``(P, sum K_i, N)`` float64.
+        weight: ``(P, sum K_i, N)`` float32 or float64 (the result's dtype).
 
     The current of a neuron is the sum of the weight rows of the inputs that spiked,
     added in input order: with numba only those rows are read (spike rates are a few
-    percent, so this is several times faster than the dense product); without numba it
-    is the dense :func:`linear`, which adds the same rows in the same order (``1 * w``
-    and ``0 * w`` are exact), so both give the same bits. Batch invariant either way.
+    percent, so this is several times faster than the dense product); without numba
+    numpy adds ``spike * row`` input by input in the same order (``1 * w`` and ``0 * w``
+    are exact, adding 0 changes nothing), so both give the same bits. A BLAS product
+    would not: float32 gemm sums in another order. Batch invariant either way.
     """
     if not _SPIKE_KERNEL:
         _SPIKE_KERNEL.append(_make_spike_kernel())
     kernel = _SPIKE_KERNEL[0]
     if kernel is None or len(spikes) > 3:
-        return linear(np.concatenate(spikes, axis=2, dtype=np.float64), weight)
+        inputs = np.concatenate(spikes, axis=2, dtype=weight.dtype)
+        out = np.zeros(inputs.shape[:2] + weight.shape[2:], dtype=weight.dtype)
+        for k in range(inputs.shape[2]):
+            out += inputs[:, :, k, None] * weight[:, None, k, :]
+        return out
     population, episodes = spikes[0].shape[:2]
     padded = list(spikes) + [np.zeros((population, episodes, 0), dtype=bool)] * (3 - len(spikes))
-    out = np.empty((population, episodes, weight.shape[2]))
+    out = np.empty((population, episodes, weight.shape[2]), dtype=weight.dtype)
     kernel(*(np.ascontiguousarray(s, dtype=bool) for s in padded),
            np.ascontiguousarray(weight), out)
     return out

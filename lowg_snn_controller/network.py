@@ -2,7 +2,8 @@
 
 A network is pure: ``step(params, state, obs) -> (action, new_state)`` never modifies its
 arguments. ``params`` is the dict returned by :meth:`Network.prepare`, ``state`` a dict of
-arrays with leading axes ``(P, E)``; ``obs`` is ``(P, E, obs_dim)`` float64 and already
+arrays with leading axes ``(P, E)``; ``obs`` is ``(P, E, obs_dim)`` of the network's
+``dtype`` (``common.dtype``) and already
 sanitised (finite, clipped) by the policy, with ``E`` a multiple of
 ``layers.GEMM_BLOCK_ROWS`` (the policy pads it, see layers.py).
 """
@@ -22,6 +23,8 @@ class Network:
         self.obs_dim = int(obs_dim)
         self.act_dim = int(act_dim)
         self.config = config
+        #: the arithmetic of the network (``common.dtype``): parameters and float states
+        self.dtype = np.dtype(config['common']['dtype'])
         self.layout = GenomeLayout(self.gene_blocks())
         self.row_vectors = frozenset(b.name for b in self.layout.blocks if len(b.shape) == 1)
 
@@ -36,7 +39,7 @@ class Network:
     def initial_state(self, population: int, episodes: int) -> dict[str, np.ndarray]:
         """Episode-start state: zeros unless a subclass says otherwise."""
         return {
-            name: np.zeros((population, episodes) + shape)
+            name: np.zeros((population, episodes) + shape, dtype=self.dtype)
             for name, shape in self.state_shapes().items()
         }
 
@@ -45,9 +48,11 @@ class Network:
 
         1-D blocks (biases, neuron parameters, gains: one value per neuron) become
         ``(P, 1, n)`` so that they broadcast over episodes; matrices stay ``(P, K, N)``.
+        All are cast to the network's ``dtype``.
         """
         return {
-            name: value[:, None, :] if value.ndim == 2 else value
+            name: np.ascontiguousarray(value[:, None, :] if value.ndim == 2 else value,
+                                       dtype=self.dtype)
             for name, value in arrays.items()
         }
 

@@ -43,7 +43,8 @@ def berland_step(m, t, current, a, b, c):
         everywhere:            t = t + (c - t) * b / 2
 
     ``a`` is the memory decay, ``b`` the threshold adaptation rate, ``c`` the resting
-    threshold. The inputs are not modified.
+    threshold. The inputs are not modified. The arithmetic is in the inputs' float dtype
+    (float32 arrays give float32 results).
 
     Returns:
         ``(m, t, spikes)`` -- new memory, new threshold and the bool spike mask (the
@@ -51,7 +52,8 @@ def berland_step(m, t, current, a, b, c):
 
     """
     shape = np.broadcast_shapes(*(np.shape(x) for x in (m, t, current, a, b, c)))
-    feed = np.add(m, current, out=scratch('berland.feed', shape))  # m + current
+    dtype = np.result_type(m, t, current, a, b, c, np.float32)
+    feed = np.add(m, current, out=scratch('berland.feed', shape, dtype))  # m + current
     spikes = feed >= t
     quiet = np.logical_not(spikes, out=scratch('berland.quiet', shape, bool))
     # Branch-free form, exact for finite values (and much faster than np.where, which is
@@ -60,13 +62,13 @@ def berland_step(m, t, current, a, b, c):
     # feed * factor * quiet is the new memory (0 where spike). Temporaries live in scratch
     # buffers; the inputs are never written and the results are new arrays.
     with np.errstate(invalid='ignore'):  # inf * 0: detected below
-        factor = np.multiply(a, quiet, out=scratch('berland.factor', shape))
+        factor = np.multiply(a, quiet, out=scratch('berland.factor', shape, dtype))
         factor += spikes  # a * 0 + 1 == 1, a * 1 + 0 == a
         feed *= factor
         new_m = np.multiply(feed, quiet)
     if not np.isfinite(np.sum(feed) + np.sum(factor)):
         # inf * 0 would be NaN (or a sum overflowed): redo it literally
-        total = np.add(m, current, out=np.empty(shape))
+        total = np.add(m, current, out=np.empty(shape, dtype))
         quiet_m = a * total
         feed = np.where(spikes, total, quiet_m)
         new_m = np.where(spikes, 0.0, quiet_m)
@@ -105,8 +107,8 @@ class NeuronModel:
         self.param_bounds = {p: tuple(settings['bounds'][p]) for p in self.param_names}
         self.param_init_ranges = {p: tuple(settings['init'][p]) for p in self.param_names}
 
-    def initial_state(self, shape) -> State:
-        """Resting state, one float64 array of ``shape`` per state variable."""
+    def initial_state(self, shape, dtype=np.float64) -> State:
+        """Resting state, one array of ``shape`` and ``dtype`` per state variable."""
         raise NotImplementedError
 
     def step(self, state: State, current: np.ndarray, params: Params):
@@ -149,10 +151,10 @@ class BerlandNeuron(NeuronModel):
     state_names = ('m', 't')
     reads_params_unexpanded = importlib.util.find_spec('numba') is not None  # the kernels
 
-    def initial_state(self, shape) -> State:
+    def initial_state(self, shape, dtype=np.float64) -> State:
         return {
-            'm': np.zeros(shape),
-            't': np.full(shape, float(self.settings['initial_threshold'])),
+            'm': np.zeros(shape, dtype),
+            't': np.full(shape, float(self.settings['initial_threshold']), dtype),
         }
 
     def step(self, state, current, params):
@@ -168,31 +170,43 @@ class BerlandNeuron(NeuronModel):
         if len(spikes) > 3 or not _fusable(m, t, a, b, c):
             return super().step_from_spikes(state, spikes, weight, params)
         shape = m.shape
-        new_m, new_t = np.empty(shape), np.empty(shape)
+        new_m, new_t = np.empty(shape, m.dtype), np.empty(shape, m.dtype)
         fired = np.empty(shape, dtype=bool)
         inputs = [np.ascontiguousarray(x, dtype=bool) for x in spikes]
         inputs += [np.zeros(shape[:2] + (0,), dtype=bool)] * (3 - len(inputs))
-        berland_kernels().layer(*inputs, np.ascontiguousarray(weight), m, t, a, b, c,
-                                new_m, new_t, fired, scratch('berland.current', shape[1:]))
+        berland_kernels().layer(*inputs, np.ascontiguousarray(weight, dtype=m.dtype), m, t,
+                                a, b, c, _two(m.dtype), new_m, new_t, fired,
+                                scratch('berland.current', shape[1:], m.dtype))
         return {'m': new_m, 't': new_t}, fired
 
 
 def _fusable(m, t, a, b, c, current=None) -> bool:
-    """Whether the compiled kernels take these arrays: numba present, float64, C-contiguous,
-    ``m``, ``t`` (and ``current``, if given) of one ``(P, E, N)`` shape, ``a``, ``b``, ``c``
-    of ``(P, 1, N)`` or ``(P, E, N)``."""
-    if berland_kernels() is None or np.ndim(m) != 3:
+    """Whether the compiled kernels take these arrays: numba present, all float32 or all
+    float64, C-contiguous, ``m``, ``t`` (and ``current``, if given) of one ``(P, E, N)``
+    shape, ``a``, ``b``, ``c`` of ``(P, 1, N)`` or ``(P, E, N)``."""
+    if berland_kernels() is None or np.ndim(m) != 3 or not isinstance(m, np.ndarray) \
+            or m.dtype not in (np.float32, np.float64):
         return False
     shape = m.shape
     dense = (m, t) if current is None else (m, t, current)
     for x in dense + (a, b, c):
-        if not (isinstance(x, np.ndarray) and x.dtype == np.float64 and x.flags.c_contiguous):
+        if not (isinstance(x, np.ndarray) and x.dtype == m.dtype and x.flags.c_contiguous):
             return False
     return (all(x.shape == shape for x in dense)
             and all(x.shape in (shape, (shape[0], 1, shape[2])) for x in (a, b, c)))
 
 
 _KERNELS = []
+_TWOS = {}
+
+
+def _two(dtype) -> np.ndarray:
+    """``[2]`` in ``dtype``: the kernels divide by it, so that float32 arithmetic stays
+    float32 (a literal 2 would make numba compute in float64)."""
+    key = np.dtype(dtype).str
+    if key not in _TWOS:
+        _TWOS[key] = np.full(1, 2, dtype)
+    return _TWOS[key]
 
 
 def berland_kernels():
@@ -222,11 +236,12 @@ def berland_step_fused(m, t, current, a, b, c):
     The same operations in the same order as the literal rule, so bit-identical to
     :func:`berland_step` (tested).
     """
-    m, t, current, a, b, c = (np.ascontiguousarray(x, dtype=np.float64)
+    dtype = m.dtype if m.dtype in (np.float32, np.float64) else np.float64
+    m, t, current, a, b, c = (np.ascontiguousarray(x, dtype=dtype)
                               for x in (m, t, current, a, b, c))
-    new_m, new_t = np.empty(current.shape), np.empty(current.shape)
+    new_m, new_t = np.empty(current.shape, dtype), np.empty(current.shape, dtype)
     spikes = np.empty(current.shape, dtype=bool)
-    berland_kernels().neurons(m, t, current, a, b, c, new_m, new_t, spikes)
+    berland_kernels().neurons(m, t, current, a, b, c, _two(dtype), new_m, new_t, spikes)
     return new_m, new_t, spikes
 
 
@@ -244,10 +259,10 @@ class IzhikevichNeuron(NeuronModel):
     param_names = ('k1', 'k2', 'k3', 'a', 'b', 'c', 'd', 'threshold')
     state_names = ('v', 'u')
 
-    def initial_state(self, shape) -> State:
+    def initial_state(self, shape, dtype=np.float64) -> State:
         return {
-            'v': np.full(shape, float(self.settings['v_init'])),
-            'u': np.full(shape, float(self.settings['u_init'])),
+            'v': np.full(shape, float(self.settings['v_init']), dtype),
+            'u': np.full(shape, float(self.settings['u_init']), dtype),
         }
 
     def step(self, state, current, params):
@@ -279,8 +294,8 @@ class LeakyIntegrateFireNeuron(NeuronModel):
     param_names = ('leak', 'threshold')
     state_names = ('v',)
 
-    def initial_state(self, shape) -> State:
-        return {'v': np.zeros(shape)}
+    def initial_state(self, shape, dtype=np.float64) -> State:
+        return {'v': np.zeros(shape, dtype)}
 
     def step(self, state, current, params):
         v = params['leak'] * state['v'] + current

@@ -11,9 +11,11 @@
 
 Nothing is modified in place: ``step`` and ``reset_state`` return new arrays. Observations
 are sanitised before use: NaN -> 0, then clipped to ``[-obs_clip, obs_clip]`` (+-inf becomes
-+-obs_clip); actions are finite and in ``[-1, 1]`` (a NaN that an absurd genome might still
-produce is replaced by 0). Row ``(p, e)`` of the result depends only on genome ``p``, its
-own state row and observation row, bit for bit, whatever ``P`` and ``E`` (see layers.py).
++-obs_clip), then cast to the network's ``common.dtype`` (float64 by default, or float32:
+the parameters, states and arithmetic are in it); actions are float64, finite and in
+``[-1, 1]`` (a NaN that an absurd genome might still produce is replaced by 0). Row
+``(p, e)`` of the result depends only on genome ``p``, its own state row and observation
+row, bit for bit, whatever ``P`` and ``E`` (see layers.py).
 """
 from __future__ import annotations
 
@@ -138,18 +140,20 @@ class Policy:
         obs = np.minimum(np.maximum(obs, -clip), clip)  # +-inf -> +-clip; NaN stays NaN ...
         if np.isnan(obs.sum()):
             obs[np.isnan(obs)] = 0.0  # ... and becomes 0
+        obs = obs.astype(self.network.dtype, copy=False)
         rows = padded_rows(episodes)
         if rows != episodes:  # fixed gemm block size, see layers.py
             filler = self._filler(population, rows - episodes)
             state = {k: np.concatenate([v, filler[k]], axis=1) for k, v in state.items()}
             obs = np.concatenate(
-                [obs, np.zeros((population, rows - episodes, self.obs_dim))], axis=1)
+                [obs, np.zeros((population, rows - episodes, self.obs_dim), obs.dtype)],
+                axis=1)
         arrays = self.network.expand(params.arrays, rows, params.expanded)
         action, new_state = self.network.step(arrays, state, obs)
         action = action[:, :episodes]
         if not np.isfinite(action.sum()):  # an absurd genome: NaN -> 0, +-inf -> +-1
             action = np.nan_to_num(action, nan=0.0)
-        action = np.minimum(np.maximum(action, -1.0), 1.0)
+        action = np.minimum(np.maximum(action, -1.0), 1.0).astype(np.float64, copy=False)
         if rows != episodes:
             new_state = {k: v[:, :episodes] for k, v in new_state.items()}
         return action, new_state
@@ -200,8 +204,13 @@ def policy_from_description(description: Mapping) -> Policy:
                if k not in description]
     if missing:
         raise ValueError(f'description: missing keys {missing}')
+    config = description['config']
+    if isinstance(config, Mapping) and isinstance(config.get('common'), Mapping) \
+            and 'dtype' not in config['common']:
+        # written before common.dtype existed: those networks ran in float64
+        config = {**config, 'common': {**config['common'], 'dtype': 'float64'}}
     policy = Policy(description['arch'], description['obs_dim'], description['act_dim'],
-                    validate(description['config'], base=DEFAULTS))
+                    validate(config, base=DEFAULTS))
     if policy.genome_size != description['genome_size']:
         raise ValueError(
             f'description: genome_size {description["genome_size"]!r} does not match the '

@@ -98,7 +98,8 @@ class SNNNetwork(Network):
     def initial_state(self, population, episodes):
         state = {}
         for layer, size in self.layer_sizes.items():
-            for name, value in self.neuron.initial_state((population, episodes, size)).items():
+            for name, value in self.neuron.initial_state((population, episodes, size),
+                                                         self.dtype).items():
                 state[f'{layer}.{name}'] = value
         state['l2.spikes'] = np.zeros((population, episodes, self.context_size), dtype=bool)
         state['l3.spikes'] = np.zeros((population, episodes, self.act_dim), dtype=bool)
@@ -145,7 +146,7 @@ class SNNNetwork(Network):
         params = super().prepare(arrays)
         length = self.config['snn']['spike_train_length']
         frequencies = (np.arange(length + 1) / length)[None, :, None]
-        params['out.sine_table'] = np.sin(params['out.gain'] * frequencies)
+        params['out.sine_table'] = np.sin(params['out.gain'] * frequencies.astype(self.dtype))
         return params
 
     @staticmethod
@@ -160,7 +161,7 @@ class SNNNetwork(Network):
         if kernel is not None and train.flags.c_contiguous and count.dtype == np.int64:
             new_train, new_count = np.empty_like(train), np.empty_like(count)
             new_train[:, :, :-1] = train[:, :, 1:]
-            action = np.empty(count.shape)
+            action = np.empty(count.shape, dtype=sine_table.dtype)
             kernel(train, np.ascontiguousarray(spikes), np.ascontiguousarray(count),
                    sine_table, np.ascontiguousarray(gain), new_train, new_count, action)
             return action, new_train, new_count
@@ -169,7 +170,8 @@ class SNNNetwork(Network):
         new_train = np.concatenate([train[:, :, 1:], spikes[:, :, None, :]], axis=2)
         length = train.shape[2]
         if new_count.min(initial=0) < 0 or new_count.max(initial=0) > length:
-            return np.sin(gain * (new_count / length)), new_train, new_count  # the rule
+            action = np.sin(gain * (new_count / length).astype(sine_table.dtype))  # the rule
+            return action, new_train, new_count
         return np.take_along_axis(sine_table, new_count, axis=1), new_train, new_count
 
 

@@ -92,28 +92,31 @@ def test_unknown_neuron_model():
         make_neuron_model('hodgkin_huxley', {})
 
 
-def test_fused_berland_kernel_is_bit_identical_to_berland_step():
+@pytest.mark.parametrize('dtype', [np.float64, np.float32])
+def test_fused_berland_kernel_is_bit_identical_to_berland_step(dtype):
     from lowg_snn_controller.neurons import berland_kernel, berland_step_fused
 
     if berland_kernel() is None:
         pytest.skip('numba is not installed: the numpy path is the only one')
     rng = np.random.default_rng(5)
     shape = (7, 16, 70)
-    m = rng.normal(size=shape)
-    t = rng.uniform(-0.5, 2.0, shape)
-    current = rng.normal(scale=2.0, size=shape)
-    a, b, c = rng.uniform(0, 1, shape), rng.uniform(0, 1, shape), rng.uniform(0.05, 4, shape)
+    m = rng.normal(size=shape).astype(dtype)
+    t = rng.uniform(-0.5, 2.0, shape).astype(dtype)
+    current = rng.normal(scale=2.0, size=shape).astype(dtype)
+    a, b, c = (rng.uniform(low, high, shape).astype(dtype)
+               for low, high in ((0, 1), (0, 1), (0.05, 4)))
     m.flat[::97] = np.inf
     current.flat[::89] = np.nan
     t.flat[::83] = -np.inf
     for got, want in zip(berland_step_fused(m, t, current, a, b, c),
                          berland_step(m, t, current, a, b, c)):
+        assert got.dtype == want.dtype == (dtype if got.dtype != bool else bool)
         np.testing.assert_array_equal(got, want)
     assert berland_step_fused(m, t, current, a, b, c)[2].any()
 
 
-def test_fused_spiking_layer_is_bit_identical_to_spike_sum_then_berland_step():
-    from lowg_snn_controller.layers import linear
+@pytest.mark.parametrize('dtype', [np.float64, np.float32])
+def test_fused_spiking_layer_is_bit_identical_to_spike_sum_then_berland_step(dtype):
     from lowg_snn_controller.neurons import berland_kernels
 
     if berland_kernels() is None:
@@ -121,17 +124,37 @@ def test_fused_spiking_layer_is_bit_identical_to_spike_sum_then_berland_step():
     rng = np.random.default_rng(9)
     P, E, sizes, n = 5, 16, (35, 70, 13), 70
     spikes = [rng.random((P, E, k)) < rate for k, rate in zip(sizes, (0.3, 0.1, 0.5))]
-    weight = rng.normal(size=(P, sum(sizes), n))
-    state = {'m': rng.normal(size=(P, E, n)), 't': rng.uniform(-0.5, 2.0, (P, E, n))}
+    weight = rng.normal(size=(P, sum(sizes), n)).astype(dtype)
+    state = {'m': rng.normal(size=(P, E, n)).astype(dtype),
+             't': rng.uniform(-0.5, 2.0, (P, E, n)).astype(dtype)}
     state['m'].flat[::97] = np.inf
-    params = {'a': rng.uniform(0, 1, (P, 1, n)), 'b': rng.uniform(0, 1, (P, 1, n)),
-              'c': rng.uniform(0.05, 4, (P, 1, n))}
+    params = {name: rng.uniform(low, high, (P, 1, n)).astype(dtype)
+              for name, low, high in (('a', 0, 1), ('b', 0, 1), ('c', 0.05, 4))}
     neuron = make_neuron_model('berland', DEFAULTS['neurons']['berland'])
     got_state, got_spikes = neuron.step_from_spikes(state, spikes, weight, params)
-    current = linear(np.concatenate(spikes, axis=2, dtype=np.float64), weight)
+    assert got_state['m'].dtype == got_state['t'].dtype == dtype
+    inputs = np.concatenate(spikes, axis=2)
+    current = np.zeros((P, E, n), dtype)  # the rule: the rows that spiked, in input order
+    for k in range(inputs.shape[2]):
+        current += np.where(inputs[:, :, k, None], weight[:, None, k, :], dtype(0))
     m, t, fired = berland_step(state['m'], state['t'], current, params['a'], params['b'],
                                params['c'])
     np.testing.assert_array_equal(got_state['m'], m)
     np.testing.assert_array_equal(got_state['t'], t)
     np.testing.assert_array_equal(got_spikes, fired)
     assert fired.any() and not fired.all()
+
+
+@pytest.mark.parametrize('dtype', [np.float64, np.float32])
+def test_spike_sums_without_numba_give_the_compiled_bits(dtype):
+    """spike_linear's numpy path (taken without numba, or for more than three inputs) adds
+    the rows in input order like the compiled kernel: the same bits in both dtypes."""
+    from lowg_snn_controller.layers import spike_linear
+
+    rng = np.random.default_rng(3)
+    spikes = [rng.random((4, 8, k)) < 0.2 for k in (20, 15, 70, 13)]
+    weight = rng.normal(size=(4, 118, 70)).astype(dtype)
+    numpy_path = spike_linear(spikes, weight)  # four inputs: the numpy path
+    compiled = spike_linear([np.concatenate(spikes[:2], axis=2)] + spikes[2:], weight)
+    assert numpy_path.dtype == compiled.dtype == dtype
+    np.testing.assert_array_equal(numpy_path, compiled)

@@ -148,7 +148,8 @@ def test_snn_decoding_is_sine_of_gain_times_spike_frequency():
     expected_train = np.concatenate([train[:, :, 1:], spikes[:, :, None]], axis=2)
     assert np.array_equal(new_train, expected_train)
     assert np.array_equal(new_count, expected_train.sum(axis=2))
-    assert np.array_equal(action, np.sin(params['out.gain'] * (new_count / 7)))
+    gain = params['out.gain']  # the network's dtype, as the frequency k / N is made
+    assert np.array_equal(action, np.sin(gain * (new_count / 7).astype(gain.dtype)))
     if decoding_kernel() is not None:  # the numpy fallback gives the same bits
         fallback = policy.network.decode(train, spikes, count.astype(np.int32),
                                          params['out.sine_table'], params['out.gain'])
@@ -158,8 +159,7 @@ def test_snn_decoding_is_sine_of_gain_times_spike_frequency():
     count[0, 0, 0] = 50
     action, _, new_count = policy.network.decode(train, spikes, count, params['out.sine_table'],
                                                  params['out.gain'])
-    gain = params['out.gain'][0, 0, 0]
-    assert np.isclose(action[0, 0, 0], np.sin(gain * new_count[0, 0, 0] / 7))
+    assert np.isclose(action[0, 0, 0], np.sin(gain[0, 0, 0] * new_count[0, 0, 0] / 7))
 
 
 @pytest.mark.parametrize('arch', ARCHS)
@@ -223,6 +223,37 @@ def test_description_round_trip(arch):
     assert np.array_equal(run(policy, genomes, observations), run(rebuilt, genomes, observations))
     with pytest.raises(ValueError, match='genome_size'):
         policy_from_description(dict(description, genome_size=policy.genome_size + 1))
+
+
+@pytest.mark.parametrize('arch', ARCHS)
+def test_dtype_float64_by_default_float32_on_request_and_for_older_genome_files(arch):
+    """common.dtype: the networks compute in float64 unless asked for float32; a
+    description written before the option existed (no common.dtype) rebuilds the float64
+    network it was evolved with. Actions are float64 either way."""
+    rng = np.random.default_rng(6)
+    genomes = make_policy(arch, 7, 3).init_genomes(rng, 2)
+    observations = rng.normal(0, 3, (30, 2, 3, 7))
+    by_dtype = {}
+    for dtype in ('float32', 'float64'):
+        policy = make_policy(arch, 7, 3, config={'common': {'dtype': dtype}})
+        params = policy.unpack(genomes)
+        state = policy.initial_state(2, 3)
+        floats = [v for v in state.values() if v.dtype.kind == 'f']
+        assert floats and all(v.dtype == np.dtype(dtype) for v in floats)
+        action, _ = policy.step(params, state, observations[0])
+        assert action.dtype == np.float64
+        by_dtype[dtype] = run(policy, genomes, observations)
+    assert make_policy(arch, 7, 3).network.dtype == np.float64
+    assert not np.array_equal(by_dtype['float32'], by_dtype['float64'])
+    if arch != 'snn':  # a spike that fires in one precision only changes an SNN's course
+        np.testing.assert_allclose(by_dtype['float32'], by_dtype['float64'], atol=1e-3)
+    description = make_policy(arch, 7, 3, config={'common': {'dtype': 'float64'}}).description()
+    del description['config']['common']['dtype']
+    older = policy_from_description(description)
+    assert older.network.dtype == np.float64
+    assert np.array_equal(run(older, genomes, observations), by_dtype['float64'])
+    with pytest.raises(ValueError, match='common.dtype'):
+        make_policy(arch, 7, 3, config={'common': {'dtype': 'float16'}})
 
 
 def test_config_overrides_and_validation():
