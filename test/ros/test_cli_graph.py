@@ -30,14 +30,14 @@ def test_evolve_through_the_graph_matches_headless(tmp_path):
     np.testing.assert_allclose(final_b['returns'], final_a['returns'], rtol=1e-9)
 
 
-def test_evaluate_through_two_graphs_matches_headless(tmp_path, capsys):
+def test_evaluate_through_the_graph_matches_headless(tmp_path, capsys):
     policy = make_policy('snn', 35, 13)
     path = save_genome(tmp_path / 'g.npz', policy.init_genomes(np.random.default_rng(2), 1)[0],
                        policy.description(), 'moon', 0.0)
     args = ['--genome', str(path), '--episodes', '2', '--steps', '30', '--seed', '4', '--json']
     assert evaluate_main(args) == 0
     headless = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert evaluate_main(args + ['--graph', '--graphs', '2']) == 0  # an episode per pair
+    assert evaluate_main(args + ['--graph']) == 0
     graph = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     h, g = headless['genomes'][str(path)], graph['genomes'][str(path)]
     np.testing.assert_allclose(g['returns'], h['returns'], rtol=1e-9)

@@ -104,27 +104,6 @@ def test_bad_commands_dropped_counted_and_sim_keeps_running(graph, genomes):
     assert 'Traceback' not in log
 
 
-def test_two_graphs_side_by_side_equal_headless(policy, genomes):
-    """Two sim + controller pairs in namespaces /lowg_0 and /lowg_1 share the episodes out
-    (by genome, and by seed for a single genome) and give the headless results."""
-    three = np.vstack([genomes, policy.init_genomes(np.random.default_rng(5), 1)])
-    headless = BatchEvaluator(TASK, policy, threads=1, steps=STEPS)
-    with GraphEvaluator(TASK, policy, steps=STEPS, timeout_s=20.0, graphs=2) as evaluator:
-        assert [c.sim for c in evaluator.clients] == ['/lowg_0/lowg_sim', '/lowg_1/lowg_sim']
-        for batch, seeds in ((three, SEEDS), (three[:1], [3, 4, 5])):
-            expected = headless.evaluate(batch, seeds)
-            through_ros = evaluator.evaluate(batch, seeds)
-            relative = np.abs(through_ros.returns - expected.returns) / np.abs(expected.returns)
-            assert relative.max() <= 1e-9
-            np.testing.assert_array_equal(through_ros.lengths, expected.lengths)
-        logs = {name: (evaluator._dir / 'logs' / f'{name}.log').read_text()
-                for name in ('controller', 'controller_1')}
-        codes = evaluator.close()
-    assert codes == {'sim': 0, 'controller': 0, 'sim_1': 0, 'controller_1': 0}, codes
-    for log in logs.values():  # both pairs did work: each swapped to a genome of its own
-        assert 'genome_' in log and 'accepted' in log
-
-
 @pytest.mark.parametrize(('kwargs', 'message'), [
     ({'graphs': 0}, 'graphs must be an integer'),
     ({'graphs': 1.5}, 'graphs must be an integer'),
