@@ -13,6 +13,7 @@ have the same graph in ``launch/rover_graph.launch.py``.
 import argparse
 import os
 from pathlib import Path
+import shutil
 import signal
 import subprocess
 import sys
@@ -48,6 +49,23 @@ def controller_command(genome: str | os.PathLike, namespace: str | None = None) 
     ``namespace``, where it talks to the sim of that namespace)."""
     return _in_namespace([sys.executable, '-m', 'lowg_snn_controller.controller_node',
                           '--genome', str(genome)], namespace)
+
+
+def clean_shared_memory() -> bool:
+    """Remove the Fast DDS shared-memory segments and ports of processes that are gone
+    (``fastdds shm clean``; segments of live processes are kept). A node killed with
+    SIGKILL leaves its segments in ``/dev/shm``, and later participants on this machine
+    may then wait on them. True if the cleaner ran."""
+    tool = shutil.which('fastdds') or str(Path(sys.prefix) / 'bin' / 'fastdds')
+    if not Path(tool).is_file():
+        return False
+    try:
+        subprocess.run([tool, 'shm', 'clean'], stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, timeout=30,
+                       check=False)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return True
 
 
 class Graph:
@@ -141,7 +159,10 @@ class Graph:
         for out in self._logs.values():
             out.close()
         self._logs.clear()
-        return {name: p.returncode for name, p in self.processes.items()}
+        codes = {name: p.returncode for name, p in self.processes.items()}
+        if any(code == -signal.SIGKILL for code in codes.values()):
+            clean_shared_memory()  # a killed node leaves its Fast DDS segments behind
+        return codes
 
     def __enter__(self):
         return self.start()

@@ -1,6 +1,7 @@
 """The node processes at their boundaries: signals, bad genome files, a silent controller,
 the real-time watchdog and the topics a ROS user sees."""
 import array
+from pathlib import Path
 import signal
 import subprocess
 import sys
@@ -46,6 +47,24 @@ def test_signals_stop_nodes_cleanly(tmp_path, signum, mode):
         log = graph.log_tail(name, 200)
         assert 'Traceback' not in log, log
         assert 'ready' in log, log
+
+
+def test_a_killed_node_leaves_no_shared_memory_behind(tmp_path):
+    """A node that had to be killed (SIGKILL) leaves Fast DDS segments in /dev/shm; the
+    supervisor removes them, so later nodes on this machine do not wait on them."""
+    shm = Path('/dev/shm')
+    if not shm.is_dir():
+        pytest.skip('no /dev/shm here')
+    before = {p.name for p in shm.glob('fastrtps_*')}
+    graph = start_graph(tmp_path)
+    assert graph.wait_ready(30.0), graph.describe()  # the node's own segments exist by now
+    created = {p.name for p in shm.glob('fastrtps_*')} - before
+    assert created, 'the sim made no shared-memory segment'
+    graph.processes['sim'].kill()
+    graph.processes['sim'].wait(10)
+    assert created <= {p.name for p in shm.glob('fastrtps_*')}  # left behind by the kill
+    assert graph.stop() == {'sim': -signal.SIGKILL}
+    assert not created & {p.name for p in shm.glob('fastrtps_*')}
 
 
 def test_controller_bad_genome_file_one_line(tmp_path):
