@@ -38,15 +38,14 @@ def neurons(m, t, current, a, b, c, two, new_m, new_t, spikes):
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
-def layer(sa, sb, sc, weight, m, t, a, b, c, two, new_m, new_t, spikes, current):
+def layer(sa, sb, sc, weight, m, t, a, b, c, two, new_m, new_t, spikes, total):
     """Neurons fed by binary spikes: current = concat(sa, sb, sc) @ weight, summed row
-    by row in input order (as spike_linear), then the update. ``current``: (E, N)
-    scratch (its first row holds one episode's current). The inputs that spiked are
-    listed first, so the row adds run without a branch per input."""
+    by row in input order (as spike_linear), then the update. ``total``: (N,) scratch
+    for one episode's current. The inputs that spiked are listed first, so the row adds
+    run without a branch per input."""
     population, episodes, size = m.shape
     ka, kb, kc = sa.shape[2], sb.shape[2], sc.shape[2]
     per_row = a.shape[1] > 1
-    total = current[0]
     fired = np.empty(ka + kb + kc + 1, dtype=np.int64)
     for p in range(population):
         w = weight[p]

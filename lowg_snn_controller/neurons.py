@@ -176,7 +176,7 @@ class BerlandNeuron(NeuronModel):
         inputs += [np.zeros(shape[:2] + (0,), dtype=bool)] * (3 - len(inputs))
         berland_kernels().layer(*inputs, np.ascontiguousarray(weight, dtype=m.dtype), m, t,
                                 a, b, c, _two(m.dtype), new_m, new_t, fired,
-                                scratch('berland.current', shape[1:], m.dtype))
+                                scratch('berland.current', shape[2:], m.dtype))
         return {'m': new_m, 't': new_t}, fired
 
 
@@ -222,16 +222,10 @@ def berland_kernels():
     return _KERNELS[0]
 
 
-def berland_kernel():
-    """The compiled neuron-update kernel, or None without numba."""
-    kernels = berland_kernels()
-    return None if kernels is None else kernels.neurons
-
-
 def berland_step_fused(m, t, current, a, b, c):
     """:func:`berland_step` in one compiled pass (numba). ``m``, ``t``, ``current``:
-    float64 ``(P, E, N)``; ``a``, ``b``, ``c``: ``(P, 1, N)`` (read in place, not
-    expanded) or ``(P, E, N)``.
+    float32 or float64 ``(P, E, N)``; ``a``, ``b``, ``c``: ``(P, 1, N)`` (read in place,
+    not expanded) or ``(P, E, N)``.
 
     The same operations in the same order as the literal rule, so bit-identical to
     :func:`berland_step` (tested).

@@ -94,9 +94,9 @@ def test_unknown_neuron_model():
 
 @pytest.mark.parametrize('dtype', [np.float64, np.float32])
 def test_fused_berland_kernel_is_bit_identical_to_berland_step(dtype):
-    from lowg_snn_controller.neurons import berland_kernel, berland_step_fused
+    from lowg_snn_controller.neurons import berland_kernels, berland_step_fused
 
-    if berland_kernel() is None:
+    if berland_kernels() is None:
         pytest.skip('numba is not installed: the numpy path is the only one')
     rng = np.random.default_rng(5)
     shape = (7, 16, 70)
