@@ -6,7 +6,7 @@ Measured in one run, on the same model and the same controls:
    smooth open-loop controls (random-phase sinusoids, a gait-like pattern; episodes that
    end are autoreset, and that cost is counted).
 2. the single-thread ``mj_step`` rate: the same environments, seeds and controls on a
-   one-thread env, counting only the time spent inside the physics calls (the rollout
+   one-thread env, counting only the time spent inside the physics calls (the batch's
    calls on the rover path, the ``mj_step`` calls on the Gymnasium path).
 3. ``physics_limit_steps_per_s`` = threads * single-thread mj_step rate / frame_skip,
    in control steps per second, and ``ratio_to_physics_limit`` = 1 / 3.
@@ -14,16 +14,19 @@ Measured in one run, on the same model and the same controls:
    only the time inside its physics calls, against 3: how the threads scale) and
    ``outside_physics_share`` (the share of 1's time spent between the physics calls).
 
-Shared machines are noisy: 1 and 2 are measured in ``--rounds`` alternating rounds and
-each figure is the best of its rounds, so that a slow moment hits both alike.
+Shared machines are noisy, and a slow moment lasts seconds: 1 and 2 step alternately, one
+control step each in turn, so that both see the same machine. A round runs ``--steps``
+such pairs from the same reset; the figures are those of the round with the median
+ratio, and ``ratio_rounds`` lists every round's.
 
 The rover's single-thread rate is also reported beside Ant-v5's, measured in the same run
-(``--no-compare`` skips that). With ``--controller ARCH`` the time of one batched policy
-step at the same batch is printed beside the time of one physics control step (the
-median step of each round, the best of the rounds, like the other figures).
+(``--no-compare`` skips that). With ``--controller ARCH`` one batched policy step at the
+same batch is timed after each pair, and its median is printed beside the mean physics
+control step of the same round (``controller_to_physics``: the median over rounds).
 The last line is one JSON object (``--json``).
 """
 import argparse
+from dataclasses import dataclass
 import json
 import sys
 import time
@@ -44,54 +47,63 @@ def open_loop_controls(rng: np.random.Generator, steps: int, n: int, act_dim: in
     return 0.6 * np.sin(2 * np.pi * freq * t + phase)
 
 
-def time_env(env, controls, seed: int) -> tuple[float, float]:
-    """(env steps per second, share of that time inside the physics calls) of ``env``
-    stepped through ``controls`` (steps, n, act); the rest of the time is this thread's
-    numpy work between the physics calls."""
-    env.reset(seed=seed)
-    env.step(controls[0])  # warm up the thread pool
-    inside = env.physics_seconds
-    t0 = time.perf_counter()
+@dataclass
+class Round:
+    """One round's figures (see the module docstring)."""
+
+    env_steps_per_s: float
+    physics_share: float          # of the threaded env's time, inside its physics calls
+    single_mj_steps_per_s: float  # the one-thread env's mj_step rate inside its calls
+    policy_step_s: float | None   # median policy step, if timed
+    physics_step_s: float         # mean control step of the threaded env
+
+
+def bench_round(multi, single, controls: np.ndarray, seed: int, policy_timer=None) -> Round:
+    """Step the threaded env ``multi`` and the one-thread env ``single`` alternately through
+    ``controls`` (steps, n, act), both from ``reset(seed)``; time one policy step after
+    each pair when ``policy_timer`` is given."""
+    for env in (multi, single):
+        env.reset(seed=seed)
+        env.step(controls[0])  # warm up the threads
+    inside, mj_steps, single_inside = (multi.physics_seconds, single.mj_steps,
+                                       single.physics_seconds)
+    wall, policy_times = 0.0, []
     for k in range(1, controls.shape[0]):
-        env.step(controls[k])
-    wall = time.perf_counter() - t0
-    return env.num_envs * (controls.shape[0] - 1) / wall, (env.physics_seconds - inside) / wall
+        for env in ((multi, single) if k % 2 else (single, multi)):
+            t0 = time.perf_counter()
+            env.step(controls[k])
+            if env is multi:
+                wall += time.perf_counter() - t0
+        if policy_timer is not None:
+            policy_times.append(policy_timer())
+    steps = controls.shape[0] - 1
+    return Round(multi.num_envs * steps / wall, (multi.physics_seconds - inside) / wall,
+                 (single.mj_steps - mj_steps) / (single.physics_seconds - single_inside),
+                 float(np.median(policy_times)) if policy_times else None, wall / steps)
 
 
-def single_thread_mj_step_rate(task: str, envs: int, controls: np.ndarray, seed: int) -> float:
-    """mj_step calls per second of one physics thread: the same environments, seeds and
-    controls on a one-thread env, counting only the time spent inside the physics calls."""
-    env = make_vec(task, envs, seed=seed, num_threads=1, autoreset=True)
-    env.reset(seed=seed)
-    env.step(controls[0])
-    env.mj_steps, env.physics_seconds = 0, 0.0
-    for k in range(1, controls.shape[0]):
-        env.step(controls[k])
-    rate = env.mj_steps / env.physics_seconds
-    env.close()
-    return rate
+def make_envs(task: str, envs: int, threads: int, steps: int, seed: int):
+    """Return (threaded env, one-thread env, controls (steps, envs, act))."""
+    multi = make_vec(task, envs, seed=seed, num_threads=threads, autoreset=True)
+    single = make_vec(task, envs, seed=seed, num_threads=1, autoreset=True)
+    controls = open_loop_controls(np.random.default_rng(seed), steps, envs,
+                                  multi.task.act_dim, multi.task.dt_s)
+    return multi, single, controls
 
 
-def measure_env(task: str, envs: int, threads: int, steps: int, seed: int):
-    """Return (env_steps_per_s, physics_share, controls, env) for the batched run."""
-    env = make_vec(task, envs, seed=seed, num_threads=threads, autoreset=True)
-    controls = open_loop_controls(np.random.default_rng(seed), steps, envs, env.task.act_dim,
-                                  env.task.dt_s)
-    return *time_env(env, controls, seed), controls, env
-
-
-def time_controller(arch: str, env, envs: int) -> float | None:
-    """Seconds per batched policy step at ``envs`` rows (100 individuals x the rest), as
-    the evaluator runs it: the episode axis padded to whole 8-row gemm blocks (15 -> 16)."""
+def policy_timer(arch: str, env, envs: int):
+    """A timer of one batched policy step at ``envs`` rows (100 individuals x the rest), as
+    the evaluator runs it: the episode axis padded to whole 8-row gemm blocks (15 -> 16);
+    None without the controller package."""
     try:
         from lowg_snn_controller import make_policy
-        from lowg_snn_controller.bench import time_policy_step
+        from lowg_snn_controller.bench import PolicyStepTimer
         from lowg_snn_controller.layers import padded_rows
     except ImportError:
         return None
     individuals = 100 if envs % 100 == 0 else 1
     policy = make_policy(arch, env.task.obs_dim, env.task.act_dim)
-    return time_policy_step(policy, individuals, padded_rows(envs // individuals))
+    return PolicyStepTimer(policy, individuals, padded_rows(envs // individuals))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -117,19 +129,17 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(ros_args_stripped(argv))
     if args.envs < 1 or args.threads < 1 or args.steps < 2 or args.rounds < 1:
         raise ValueError('--envs, --threads and --rounds must be >= 1 and --steps >= 2')
-    rate, share, controls, env = measure_env(args.task, args.envs, args.threads, args.steps,
-                                             args.seed)
-    mj_rate = single_thread_mj_step_rate(args.task, args.envs, controls, args.seed)
-    policy_s = time_controller(args.controller, env, args.envs) if args.controller else None
-    for _ in range(args.rounds - 1):
-        round_rate, round_share = time_env(env, controls, args.seed)
-        if round_rate > rate:
-            rate, share = round_rate, round_share
-        mj_rate = max(mj_rate, single_thread_mj_step_rate(args.task, args.envs, controls,
-                                                          args.seed))
-        if policy_s is not None:
-            policy_s = min(policy_s, time_controller(args.controller, env, args.envs))
-    fs = env.task.frame_skip
+    multi, single, controls = make_envs(args.task, args.envs, args.threads, args.steps,
+                                        args.seed)
+    timer = policy_timer(args.controller, multi, args.envs) if args.controller else None
+    fs = multi.task.frame_skip
+    rounds = [bench_round(multi, single, controls, args.seed, timer)
+              for _ in range(args.rounds)]
+    ratios = [r.env_steps_per_s * fs / (args.threads * r.single_mj_steps_per_s)
+              for r in rounds]
+    median = rounds[int(np.argsort(ratios)[len(ratios) // 2])]
+    rate, share, mj_rate = median.env_steps_per_s, median.physics_share, \
+        median.single_mj_steps_per_s
     limit = args.threads * mj_rate / fs
     result = {
         'task': args.task, 'envs': args.envs, 'threads': args.threads,
@@ -142,27 +152,33 @@ def main(argv=None) -> int:
         # (their rate against the limit) and the numpy work between them (its share)
         'physics_calls_ratio_to_physics_limit': round(rate / share / limit, 4),
         'outside_physics_share': round(1.0 - share, 4),
+        'ratio_rounds': [round(r, 4) for r in ratios],
     }
     print(f'{args.task}: {rate:,.0f} env steps/s with {args.threads} threads at a batch of '
           f'{args.envs}; physics limit {limit:,.0f} ({args.threads} x {mj_rate:,.0f} mj_step/s '
-          f'/ {fs}); ratio {rate / limit:.3f}')
+          f'/ {fs}); ratio {rate / limit:.3f} (rounds: {", ".join(f"{r:.3f}" for r in ratios)})')
     print(f'  the physics calls alone run at {rate / share / limit:.3f} of the limit; '
           f'{1 - share:.1%} of the time is spent between them')
-    if args.controller:
-        if policy_s is not None:
-            physics_s = args.envs / rate
-            result.update(controller=args.controller, controller_step_s=policy_s,
-                          physics_control_step_s=physics_s,
-                          controller_to_physics=round(policy_s / physics_s, 4))
-            print(f'{args.controller} policy step at {args.envs} rows: {policy_s * 1e3:.2f} ms; '
-                  f'physics control step: {physics_s * 1e3:.2f} ms '
-                  f'({100 * policy_s / physics_s:.1f}%)')
-    env.close()
+    if args.controller and timer is not None:
+        shares = [r.policy_step_s / r.physics_step_s for r in rounds]
+        at = int(np.argsort(shares)[len(shares) // 2])
+        policy_s, physics_s = rounds[at].policy_step_s, rounds[at].physics_step_s
+        result.update(controller=args.controller, controller_step_s=policy_s,
+                      physics_control_step_s=physics_s,
+                      controller_to_physics=round(shares[at], 4),
+                      controller_to_physics_rounds=[round(x, 4) for x in shares])
+        print(f'{args.controller} policy step at {args.envs} rows: {policy_s * 1e3:.2f} ms; '
+              f'physics control step: {physics_s * 1e3:.2f} ms '
+              f'({100 * shares[at]:.1f}%; rounds: '
+              f'{", ".join(f"{100 * x:.1f}%" for x in shares)})')
+    multi.close()
+    single.close()
     if not args.no_compare:
         other = 'ant' if args.task != 'ant' else 'moon'
-        _, _, o_controls, o_env = measure_env(other, 64, 1, 40, args.seed)
-        o_env.close()
-        o_mj = single_thread_mj_step_rate(other, 64, o_controls, args.seed)
+        o_multi, o_single, o_controls = make_envs(other, 64, 1, 40, args.seed)
+        o_mj = bench_round(o_multi, o_single, o_controls, args.seed).single_mj_steps_per_s
+        o_multi.close()
+        o_single.close()
         result[f'{other}_single_thread_mj_steps_per_s'] = round(o_mj, 1)
         print(f'single-thread mj_step/s, same run: {args.task} {mj_rate:,.0f}, '
               f'{other} {o_mj:,.0f}')

@@ -3,17 +3,10 @@
 Each environment has its own physics state and its own random stream, so an episode
 depends only on (task, its seed, its actions): bit-identical in a batch of 1 or of 1500,
 with one thread or many. The observation, reward and termination are computed for the
-whole batch in numpy. Physics runs on one of two paths:
-
-- the rover: ``mujoco.rollout`` steps the whole batch in C++ threads from the stored
-  full physics states (no Python per environment, so the batch runs at the physics
-  limit). The solver warm start is not carried between control steps (rollout starts
-  each call from a zero warm start); the ROS sim node uses this same path, so the
-  results agree exactly.
-- the Gymnasium benchmarks: one persistent ``MjData`` per environment, stepped by
-  ``mj_step`` (which releases the GIL) in a Python thread pool, exactly as Gymnasium
-  steps them (warm start kept, ``mj_rnePostConstraint`` after each step for Ant's
-  contact forces), so they match ``gymnasium.make('<Name>-v5')``.
+whole batch in numpy. Physics runs in threads, the caller's among them, on
+one of two paths (:mod:`lowg_rover_sim.physics`): ``mujoco.batch.Batch`` for the rover,
+and Gymnasium's own ``mj_step`` (plus ``mj_rnePostConstraint`` for Ant's contact forces,
+warm start kept) for the benchmarks, which match ``gymnasium.make('<Name>-v5')``.
 
 Bad input: an action batch of the wrong shape raises ValueError naming both shapes. A
 row with a non-finite value never reaches the physics: that episode ends as a failure
@@ -21,26 +14,15 @@ row with a non-finite value never reaches the physics: that episode ends as a fa
 NaN/Inf/huge state, seen as the clock going back, or a non-finite state) ends the
 episode the same way.
 """
-from concurrent.futures import ThreadPoolExecutor
 import os
-import time
 
 import gymnasium as gym
 from gymnasium.vector import AutoresetMode
 import mujoco
 import numpy as np
 
+from lowg_rover_sim.physics import BatchPhysics, ThreadedPhysics
 from lowg_rover_sim.tasks import make_task, RoverTask, StepBuffers, Task
-
-FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
-CTRL = mujoco.mjtState.mjSTATE_CTRL.value
-TIME_QPOS_QVEL = int(mujoco.mjtState.mjSTATE_TIME.value | mujoco.mjtState.mjSTATE_QPOS.value
-                     | mujoco.mjtState.mjSTATE_QVEL.value)
-
-
-#: rollout work units per thread and batch: the threads finish a step within one small
-#: chunk of each other (rollout's default, 10, left one thread idle for up to 5% of a step)
-ROLLOUT_CHUNKS_PER_THREAD = 24
 
 
 def default_threads() -> int:
@@ -99,40 +81,10 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space,
                                                               num_envs)
-        self._use_rollout = isinstance(task, RoverTask)
         self._buf = StepBuffers.allocate(self.model, self.num_envs, task.needs_cfrc_ext)
-        if self._use_rollout:
-            from mujoco import rollout
-
-            self._nstate = mujoco.mj_stateSize(self.model, FULL_PHYSICS)
-            self._state = np.zeros((self.num_envs, self._nstate))
-            # one thread: rollout runs in the calling thread (a one-thread pool would add a
-            # hand-off and a wake-up to every step)
-            self._rollout = rollout.Rollout(nthread=self.num_threads if self.num_threads > 1
-                                            else 0)
-            self._thread_datas = [mujoco.MjData(self.model) for _ in range(self.num_threads)]
-            fs, nu = task.frame_skip, self.model.nu
-            # rollout's own argument checks and allocations cost as much as the physics of
-            # a small batch: the buffers are made once and the checks skipped
-            self._model_list = [self.model] * self.num_envs
-            self._ctrl_seq = np.zeros((self.num_envs, fs, nu))
-            self._out_state = np.zeros((self.num_envs, fs, self._nstate))
-            self._out_sensors = np.zeros((self.num_envs, fs, self.model.nsensordata))
-            self._scratch = mujoco.MjData(self.model)
-            self._datas = None
-            nq, nv = self.model.nq, self.model.nv
-            # the buffers' time, qpos and qvel are views of the stored states (layout
-            # [time, qpos, qvel] for this model: no act, mocap or plugin state), so a
-            # step copies each state once
-            if self._nstate != 1 + nq + nv:
-                raise RuntimeError(f'rover state has {self._nstate} numbers, expected '
-                                   f'time + qpos + qvel = {1 + nq + nv}')
-            b = self._buf
-            b.time_s, b.qpos = self._state[:, 0], self._state[:, 1:1 + nq]
-            b.qvel, b.main_xpos = self._state[:, 1 + nq:], self._state[:, 1:4]
-        else:
-            self._datas = [mujoco.MjData(self.model) for _ in range(self.num_envs)]
-            self._py_state = np.zeros((self.num_envs, 1 + self.model.nq + self.model.nv))
+        backend = BatchPhysics if isinstance(task, RoverTask) else ThreadedPhysics
+        self._physics = backend(task, self.num_envs, self.num_threads)
+        self._physics.bind(self._buf)
         self._ctrl = np.zeros((self.num_envs, task.act_dim))
         self._seed = seed
         self._rngs = [None] * self.num_envs
@@ -144,100 +96,21 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         self.physics_seconds = 0.0
         """``mj_step`` calls made, and wall seconds spent in the physics calls (with one
         thread on the Python-thread path, only inside the ``mj_step`` calls)."""
-        # several chunks per thread: a thread that finishes early takes the next one
-        self._chunks = np.array_split(np.arange(self.num_envs),
-                                      min(self.num_envs, 8 * self.num_threads))
-        self._pool = (ThreadPoolExecutor(self.num_threads, thread_name_prefix='lowg-physics')
-                      if self.num_threads > 1 else None)
 
     # -- physics -------------------------------------------------------------------------
-    def _physics_rows(self, rows) -> float:
-        """Step the given environments by one control step and copy their state out;
-        return the seconds spent inside ``mj_step``."""
-        m, fs, datas, ctrl = self.model, self.task.frame_skip, self._datas, self._ctrl
-        b, main, post = self._buf, self.task.main_body, self.task.needs_cfrc_ext
-        step, rne, clock = mujoco.mj_step, mujoco.mj_rnePostConstraint, time.perf_counter
-        get_state, set_state = mujoco.mj_getState, mujoco.mj_setState
-        state, sensors = self._py_state, m.nsensordata > 0
-        inside = 0.0
-        for i in rows:  # few Python calls per environment: the GIL is held only here
-            d = datas[i]
-            set_state(m, d, ctrl[i], CTRL)
-            t0 = clock()
-            step(m, d, fs)
-            inside += clock() - t0
-            if post:
-                rne(m, d)
-                b.cfrc_ext[i] = d.cfrc_ext
-            get_state(m, d, state[i], TIME_QPOS_QVEL)
-            b.main_xpos[i] = d.xpos[main]
-            if sensors:
-                b.sensordata[i] = d.sensordata
-        return inside
-
-    def _rollout_rows(self, mask: np.ndarray) -> None:
-        """Step the masked rover environments by one control step with mujoco.rollout."""
-        fs, b = self.task.frame_skip, self._buf
-        everyone = bool(mask.all())
-        rows = slice(None) if everyone else np.flatnonzero(mask)
-        n = self.num_envs if everyone else rows.size
-        state = self._state if everyone else np.ascontiguousarray(self._state[rows])
-        ctrl = self._ctrl_seq[:n]
-        ctrl[:] = self._ctrl[rows][:, None, :]
-        out_state, out_sensors = self._out_state[:n], self._out_sensors[:n]
-        t0 = time.perf_counter()
-        self._rollout.rollout(self._model_list[:n], self._thread_datas, state, ctrl,
-                              control_spec=CTRL, skip_checks=True, nstep=fs,
-                              state=out_state, sensordata=out_sensors,
-                              chunk_size=max(1, n // (ROLLOUT_CHUNKS_PER_THREAD
-                                                      * max(1, self.num_threads))))
-        self.physics_seconds += time.perf_counter() - t0
-        self._state[rows] = out_state[:, -1]  # also the buffers' time, qpos and qvel
-        b.sensordata[rows] = out_sensors[:, -1]
-        peak = out_sensors[:, 0].copy()
-        for k in range(1, fs):  # elementwise, much faster than a reduce over this axis
-            np.maximum(peak, out_sensors[:, k], out=peak)
-        b.sensor_max[rows] = peak
-
     def _run_physics(self, mask: np.ndarray) -> None:
         if not mask.any():
             return
+        everyone = bool(mask.all())
+        rows = None if everyone else np.flatnonzero(mask)
         self.mj_steps += int(mask.sum()) * self.task.frame_skip
-        if self._use_rollout:
-            self._rollout_rows(mask)
-            return
-        if self._pool is None:
-            self.physics_seconds += self._physics_rows(np.flatnonzero(mask).tolist())
-        else:
-            # wall time of the parallel physics (as on the rover path), not thread-seconds
-            jobs = [chunk[mask[chunk]].tolist() for chunk in self._chunks]
-            t0 = time.perf_counter()
-            for future in [self._pool.submit(self._physics_rows, rows) for rows in jobs if rows]:
-                future.result()
-            self.physics_seconds += time.perf_counter() - t0
-        nq, b, state = self.model.nq, self._buf, self._py_state
-        b.time_s[mask] = state[mask, 0]
-        b.qpos[mask] = state[mask, 1:1 + nq]
-        b.qvel[mask] = state[mask, 1 + nq:]
+        efforts = self._ctrl if everyone else self._ctrl[rows]
+        self.physics_seconds += self._physics.step(efforts, rows, self._buf)
 
     def _start_from(self, i: int, qpos: np.ndarray, qvel: np.ndarray) -> None:
         """Start a new episode of environment ``i`` in state (qpos, qvel), as Gymnasium's
-        ``set_state`` does (reset, set, ``mj_forward``), and copy its state out."""
-        m, b = self.model, self._buf
-        d = self._scratch if self._use_rollout else self._datas[i]
-        mujoco.mj_resetData(m, d)
-        d.qpos[:] = qpos
-        d.qvel[:] = qvel
-        mujoco.mj_forward(m, d)
-        b.sensordata[i] = d.sensordata
-        if self._use_rollout:  # time, qpos, qvel and main_xpos are views of the state
-            mujoco.mj_getState(m, d, self._state[i], FULL_PHYSICS)
-            b.sensor_max[i] = d.sensordata
-        else:
-            b.qpos[i], b.qvel[i], b.time_s[i] = d.qpos, d.qvel, d.time
-            b.main_xpos[i] = d.xpos[self.task.main_body]
-        if b.cfrc_ext is not None:
-            b.cfrc_ext[i] = d.cfrc_ext
+        ``set_state`` does (reset, set, ``mj_forward``)."""
+        self._physics.start(i, qpos, qvel, self._buf)
         self._steps[i] = 0
         self._done[i] = False
         self._pending_reset[i] = False
@@ -362,22 +235,14 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         return self._done.copy()
 
     def data(self, index: int) -> mujoco.MjData:
-        """An MjData holding environment ``index``'s current state, forward-computed (for
-        rendering, bags and the ROS node). On the rollout path it is a fresh copy."""
-        if not self._use_rollout:
-            return self._datas[index]
-        d = mujoco.MjData(self.model)
-        mujoco.mj_setState(self.model, d, self._state[index], FULL_PHYSICS)
-        mujoco.mj_forward(self.model, d)
-        return d
+        """A fresh MjData holding environment ``index``'s current state, forward-computed
+        (for rendering, bags and the ROS node)."""
+        return self._physics.data(index)
 
     def close_extras(self, **kwargs) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True)
-            self._pool = None
-        if self._use_rollout and self._rollout is not None:
-            self._rollout.close()
-            self._rollout = None
+        if self._physics is not None:
+            self._physics.close()
+            self._physics = None
 
 
 def make_vec(task: str, num_envs: int, *, seed: int | None = None,

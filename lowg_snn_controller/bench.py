@@ -6,25 +6,37 @@ import time
 import numpy as np
 
 
-def time_policy_step(policy, P: int, E: int, steps: int = 50, seed: int = 0) -> float:
-    """Median wall time in seconds of ``policy.step`` for ``P`` individuals x ``E`` episodes.
+class PolicyStepTimer:
+    """Steps ``policy`` for ``P`` individuals x ``E`` episodes, one timed step a call.
 
     Genomes come from ``policy.init_genomes`` and observations are standard normal, both
     drawn from ``np.random.default_rng(seed)``; ``unpack`` and three warm-up steps are not
-    timed, the state is carried from step to step as in an episode.
+    timed, and the state is carried from step to step as in an episode. A caller can
+    interleave the calls with other work it times, so that both see the same machine.
     """
-    rng = np.random.default_rng(seed)
-    params = policy.unpack(policy.init_genomes(rng, P))
-    state = policy.initial_state(P, E)
-    observations = rng.standard_normal((steps + 3, P, E, policy.obs_dim))
-    for obs in observations[:3]:
-        _, state = policy.step(params, state, obs)
-    times = []
-    for obs in observations[3:]:
+
+    def __init__(self, policy, P: int, E: int, seed: int = 0):
+        self.policy = policy
+        self._rng = np.random.default_rng(seed)
+        self._params = policy.unpack(policy.init_genomes(self._rng, P))
+        self._state = policy.initial_state(P, E)
+        self._shape = (P, E, policy.obs_dim)
+        for _ in range(3):
+            self()
+
+    def __call__(self) -> float:
+        """Run one step; return its wall time in seconds."""
+        obs = self._rng.standard_normal(self._shape)
         start = time.perf_counter()
-        _, state = policy.step(params, state, obs)
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
+        _, self._state = self.policy.step(self._params, self._state, obs)
+        return time.perf_counter() - start
+
+
+def time_policy_step(policy, P: int, E: int, steps: int = 50, seed: int = 0) -> float:
+    """Median wall time in seconds of ``policy.step`` for ``P`` individuals x ``E`` episodes
+    (see :class:`PolicyStepTimer`)."""
+    timer = PolicyStepTimer(policy, P, E, seed)
+    return float(np.median([timer() for _ in range(steps)]))
 
 
 def main():  # pragma: no cover - manual use: python -m lowg_snn_controller.bench
