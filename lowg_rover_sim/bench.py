@@ -21,8 +21,10 @@ ratio, and ``ratio_rounds`` lists every round's.
 
 The rover's single-thread rate is also reported beside Ant-v5's, measured in the same run
 (``--no-compare`` skips that). With ``--controller ARCH`` one batched policy step at the
-same batch is timed after each pair, and its median is printed beside the mean physics
+same batch is timed right after each threaded step, as an evaluation runs them (the
+physics has just swept the caches), and its median is printed beside the mean physics
 control step of the same round (``controller_to_physics``: the median over rounds).
+``controller_step_hot_s`` is the same step timed alone, 50 in a row, caches warm.
 The last line is one JSON object (``--json``).
 """
 import argparse
@@ -60,8 +62,8 @@ class Round:
 
 def bench_round(multi, single, controls: np.ndarray, seed: int, policy_timer=None) -> Round:
     """Step the threaded env ``multi`` and the one-thread env ``single`` alternately through
-    ``controls`` (steps, n, act), both from ``reset(seed)``; time one policy step after
-    each pair when ``policy_timer`` is given."""
+    ``controls`` (steps, n, act), both from ``reset(seed)``; time one policy step right
+    after each step of ``multi`` when ``policy_timer`` is given."""
     for env in (multi, single):
         env.reset(seed=seed)
         env.step(controls[0])  # warm up the threads
@@ -74,8 +76,8 @@ def bench_round(multi, single, controls: np.ndarray, seed: int, policy_timer=Non
             env.step(controls[k])
             if env is multi:
                 wall += time.perf_counter() - t0
-        if policy_timer is not None:
-            policy_times.append(policy_timer())
+                if policy_timer is not None:  # as an evaluation runs: step, then act
+                    policy_times.append(policy_timer())
     steps = controls.shape[0] - 1
     return Round(multi.num_envs * steps / wall, (multi.physics_seconds - inside) / wall,
                  (single.mj_steps - mj_steps) / (single.physics_seconds - single_inside),
@@ -163,14 +165,17 @@ def main(argv=None) -> int:
         shares = [r.policy_step_s / r.physics_step_s for r in rounds]
         at = int(np.argsort(shares)[len(shares) // 2])
         policy_s, physics_s = rounds[at].policy_step_s, rounds[at].physics_step_s
+        hot_s = float(np.median([timer() for _ in range(50)]))
         result.update(controller=args.controller, controller_step_s=policy_s,
                       physics_control_step_s=physics_s,
                       controller_to_physics=round(shares[at], 4),
-                      controller_to_physics_rounds=[round(x, 4) for x in shares])
-        print(f'{args.controller} policy step at {args.envs} rows: {policy_s * 1e3:.2f} ms; '
-              f'physics control step: {physics_s * 1e3:.2f} ms '
-              f'({100 * shares[at]:.1f}%; rounds: '
-              f'{", ".join(f"{100 * x:.1f}%" for x in shares)})')
+                      controller_to_physics_rounds=[round(x, 4) for x in shares],
+                      controller_step_hot_s=hot_s)
+        print(f'{args.controller} policy step at {args.envs} rows: {policy_s * 1e3:.2f} ms '
+              f'after a physics step ({hot_s * 1e3:.2f} ms alone, caches warm); physics '
+              f'control step: {physics_s * 1e3:.2f} ms ({100 * shares[at]:.1f}%; rounds: '
+              f'{", ".join(f"{100 * x:.1f}%" for x in shares)}; alone '
+              f'{100 * hot_s / physics_s:.1f}%)')
     multi.close()
     single.close()
     if not args.no_compare:

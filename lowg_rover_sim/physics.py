@@ -12,9 +12,11 @@ the same, bit for bit, with any number of threads.
   every control step, as ``mujoco.rollout`` (which this replaced) started each call; the
   ROS sim node steps this same path, so headless and graph results agree exactly.
 - :class:`ThreadedPhysics` (the Gymnasium benchmarks): per environment, the row is loaded,
-  ``mj_step`` (which releases the GIL) runs ``frame_skip`` times and
-  ``mj_rnePostConstraint`` after them where the task observes contact forces, exactly as
-  Gymnasium steps its persistent ``MjData`` (the warm start is part of the row).
+  ``mj_step`` runs ``frame_skip`` times and ``mj_rnePostConstraint`` after them where the
+  task observes contact forces, exactly as Gymnasium steps its persistent ``MjData`` (the
+  warm start is part of the row). With several threads the loop over environments is
+  compiled (:mod:`.physics_kernels`) and holds no GIL; with one it is the Python loop,
+  which times ``mj_step`` alone.
 
 ``step`` returns the seconds to count as physics: the wall time of the parallel step, or
 with one Python thread only the time inside ``mj_step`` (the single-thread reference of
@@ -23,6 +25,7 @@ with one Python thread only the time inside ``mj_step`` (the single-thread refer
 the state rows; the rest is copied after each step.
 """
 from concurrent.futures import ThreadPoolExecutor
+import functools
 import itertools
 import time
 
@@ -74,10 +77,12 @@ class BatchPhysics:
             pass  # those keep their state: their clock stands still, a failure upstream
         seconds = time.perf_counter() - t0
         buf.sensordata[select] = sensors[:, -1]
-        peak = sensors[:, 0].copy()
+        peak = buf.sensor_max if everyone else np.empty_like(sensors[:, 0])
+        peak[:] = sensors[:, 0]
         for k in range(1, self.frame_skip):  # elementwise, much faster than a reduce
             np.maximum(peak, sensors[:, k], out=peak)
-        buf.sensor_max[select] = peak
+        if not everyone:
+            buf.sensor_max[rows] = peak
         return seconds
 
     def start(self, i: int, qpos: np.ndarray, qvel: np.ndarray, buf: StepBuffers) -> None:
@@ -103,24 +108,31 @@ class ThreadedPhysics:
         self.rows = np.zeros((num_envs, mujoco.mj_stateSize(self.model, INTEGRATION)))
         self.threads = threads
         self._datas = [mujoco.MjData(self.model) for _ in range(threads)]
-        self._pool = ThreadPoolExecutor(threads - 1, thread_name_prefix='lowg-physics') \
-            if threads > 1 else None
+        self._pool, self._chunk = None, self._python_chunk
+        if threads > 1:
+            self._pool = ThreadPoolExecutor(threads - 1, thread_name_prefix='lowg-physics')
+            try:
+                from lowg_rover_sim import physics_kernels
+                self._chunk = functools.partial(physics_kernels.run, self)
+            except ImportError:  # no numba: the Python loop, same results
+                pass
 
     def bind(self, buf: StepBuffers) -> None:
         nq, nv = self.model.nq, self.model.nv
         buf.time_s, buf.qpos = self.rows[:, 0], self.rows[:, 1:1 + nq]
         buf.qvel = self.rows[:, 1 + nq:1 + nq + nv]
 
-    def _run(self, d: mujoco.MjData, rows, efforts, buf: StepBuffers, timed: bool) -> float:
-        """Step the (position in ``efforts``, environment) pairs ``rows`` in ``d``; return
-        the seconds inside ``mj_step`` when ``timed``."""
+    def _run(self, d: mujoco.MjData, positions: np.ndarray, envs: np.ndarray, efforts,
+             buf: StepBuffers, timed: bool) -> float:
+        """Step environments ``envs`` (with ``efforts[positions]``) in ``d``; return the
+        seconds inside ``mj_step`` when ``timed``."""
         m, fs, states, post, main = self.model, self.frame_skip, self.rows, self.post, \
             self.main_body
         step, rne, clock = mujoco.mj_step, mujoco.mj_rnePostConstraint, time.perf_counter
         get_state, set_state = mujoco.mj_getState, mujoco.mj_setState
         sensors = m.nsensordata > 0
         inside = 0.0
-        for k, i in rows:  # few Python calls per environment: the GIL is held only here
+        for k, i in zip(positions.tolist(), envs.tolist()):  # the GIL is held only here
             set_state(m, d, states[i], INTEGRATION)
             set_state(m, d, efforts[k], CTRL)
             if timed:
@@ -138,19 +150,21 @@ class ThreadedPhysics:
                 buf.sensordata[i] = d.sensordata
         return inside
 
-    def step(self, efforts: np.ndarray, rows: np.ndarray | None, buf: StepBuffers) -> float:
-        n = self.rows.shape[0]
-        pairs = list(enumerate(range(n) if rows is None else rows.tolist()))
-        if self._pool is None:
-            return self._run(self._datas[0], pairs, efforts, buf, True)
-        t0 = time.perf_counter()
-        size = -(-len(pairs) // (CHUNKS_PER_THREAD * self.threads))
-        chunks = [pairs[a:a + size] for a in range(0, len(pairs), size)]
-        claim = itertools.count()  # next() on it is atomic: each chunk runs once
+    def _python_chunk(self, d, positions, envs, efforts, buf) -> None:
+        self._run(d, positions, envs, efforts, buf, False)
 
+    def step(self, efforts: np.ndarray, rows: np.ndarray | None, buf: StepBuffers) -> float:
+        envs = np.arange(self.rows.shape[0]) if rows is None else rows
+        positions = np.arange(envs.size)
+        if self._pool is None:
+            return self._run(self._datas[0], positions, envs, efforts, buf, True)
+        t0 = time.perf_counter()
+        parts = min(envs.size, CHUNKS_PER_THREAD * self.threads)
+        chunks = list(zip(np.array_split(positions, parts), np.array_split(envs, parts)))
+        claim = itertools.count()  # next() on it is atomic: each chunk runs once
         def work(d):
             while (j := next(claim)) < len(chunks):
-                self._run(d, chunks[j], efforts, buf, False)
+                self._chunk(d, *chunks[j], efforts, buf)
 
         helpers = [self._pool.submit(work, d) for d in self._datas[1:]]
         work(self._datas[0])

@@ -6,6 +6,7 @@ buffers the vector env gathers after each control step (:class:`StepBuffers`).
 Nothing here steps physics; nothing here imports ROS.
 """
 from dataclasses import dataclass
+import functools
 from pathlib import Path
 
 import mujoco
@@ -62,7 +63,7 @@ class Task:
     reward_terms: tuple[str, ...] = ()
     default_reset_noise_scale: float = 0.1
 
-    @property
+    @functools.cached_property
     def dt_s(self) -> float:
         return float(self.model.opt.timestep * self.frame_skip)
 
@@ -171,9 +172,11 @@ class RoverTask(Task):
             ('sensors', self.index.imu_quat), ('sensors', self.index.imu_gyro),
             ('sensors', self.index.imu_accel)])
 
-    @property
+    @functools.cached_property
     def effort_limits(self):
-        return self.model.actuator_ctrlrange[:, 1].copy()
+        limits = self.model.actuator_ctrlrange[:, 1].copy()
+        limits.flags.writeable = False
+        return limits
 
     def initial_state(self, rng, noise_scale):
         """Legs and wheel get uniform noise in [-scale, scale] (rad, rad/s); the body spawns

@@ -173,9 +173,7 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         resetting = self._pending_reset.copy()
         if resetting.any():
             self._reset_rows(np.flatnonzero(resetting).tolist())
-        # a row sum is finite exactly when every number is (or when one is so large that
-        # the sum overflows: no meaningful command either): one pass per array
-        finite = np.isfinite(efforts.sum(axis=1)) & np.isfinite(actions.sum(axis=1))
+        finite = _finite_rows(efforts, actions)
         live = ~self._done & ~resetting
         stepping = live & finite
         everyone = bool(stepping.all())  # the common case: no masked copies
@@ -190,7 +188,7 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         safe_actions = actions if everyone else np.where(finite[:, None], actions, 0.0)
         terms, terminated = self.task.reward(self._buf, x_before, safe_actions)
         # row sums again: a state beyond any physical value is an instability too
-        state_ok = (np.isfinite(self._buf.qpos.sum(axis=1) + self._buf.qvel.sum(axis=1))
+        state_ok = (_finite_rows(self._buf.qpos, self._buf.qvel)
                     & (np.abs(self._buf.time_s - self._steps * self._step_time_s)
                        < 0.5 * self.model.opt.timestep))
         failure = live & ~(finite & state_ok)
@@ -243,6 +241,15 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         if self._physics is not None:
             self._physics.close()
             self._physics = None
+
+
+def _finite_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N,) bool: the rows of (N, .) ``a`` and ``b`` whose sums are finite, which is when
+    every number is (or when one is so large that the sum overflows: no meaningful value
+    either). The common case, all finite, costs one sum of each array."""
+    if np.isfinite(a.sum() + b.sum()):
+        return np.ones(a.shape[0], dtype=bool)
+    return np.isfinite(a.sum(axis=1)) & np.isfinite(b.sum(axis=1))
 
 
 def make_vec(task: str, num_envs: int, *, seed: int | None = None,
