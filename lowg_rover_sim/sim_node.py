@@ -41,6 +41,7 @@ Modes (``mode``, fixed at start):
 """
 import argparse
 import array
+import os
 import signal
 import sys
 
@@ -176,10 +177,11 @@ def _make_node_class():
             description = self.create_publisher(String, 'robot_description', latched)
             description.publish(String(data=resource_path('urdf', 'rover.urdf').read_text()))
             self._description_pub = description
-            self._command_topic = self.create_subscription(
+            self._command_sub = self.create_subscription(
                 Float64MultiArray, 'effort_controller/commands', self._on_command, qos,
-                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False)
-            ).topic_name  # resolved: /effort_controller/commands, or under the namespace
+                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+            # resolved: /effort_controller/commands, or under the namespace
+            self._command_topic = self._command_sub.topic_name
             self.create_service(Trigger, '~/reset', self._on_reset)
             self.create_service(SetBool, '~/pause', self._on_pause)
             self.create_service(Trigger, '~/step', self._on_step)
@@ -225,6 +227,11 @@ def _make_node_class():
                 f'{self.task.act_dim} joints)')
 
         # -- parameters ----------------------------------------------------------------
+        def lockstep_subscriptions(self):
+            """The subscriptions :func:`lowg_rover_sim.spin.spin` serves in its lean lane:
+            the command topic in lockstep; none in real time (the timer sets the pace)."""
+            return (self._command_sub,) if self.mode == 'lockstep' else ()
+
         def _declare(self, name, default, text, *, read_only=False, integer_range=None,
                      float_range=None):
             descriptor = ParameterDescriptor(description=text, read_only=read_only)
@@ -509,8 +516,6 @@ def parse_args(argv=None):
 
 
 def _executor():
-    import os
-
     if os.environ.get('LOWG_EXECUTOR') == 'events':
         from rclpy.experimental import EventsExecutor
 
@@ -527,6 +532,7 @@ def run_node(node_factory, argv=None) -> int:
     from rclpy.executors import ExternalShutdownException
 
     from lowg_rover_sim.cli import ros_args_only, UserError
+    from lowg_rover_sim.spin import spin
 
     node = None
     try:
@@ -537,7 +543,11 @@ def run_node(node_factory, argv=None) -> int:
             raise UserError(f'bad parameter: {error}') from None
         executor = _executor()
         executor.add_node(node)
-        executor.spin()
+        if hasattr(node, 'lockstep_subscriptions') and \
+                os.environ.get('LOWG_EXECUTOR') != 'events':
+            spin(executor, node)
+        else:
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:  # noqa: BLE001 - e.g. a publish racing the shutdown a signal began

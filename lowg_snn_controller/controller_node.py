@@ -101,11 +101,18 @@ def _make_node_class():
             self._pub = self.create_publisher(
                 Float64MultiArray, 'effort_controller/commands', qos,
                 event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
-            self.create_subscription(JointState, 'joint_states', self._on_joints, qos,
-                                     event_callbacks=quiet)
-            self.create_subscription(Imu, 'imu', self._on_imu, qos, event_callbacks=quiet)
+            self._per_step_subscriptions = (
+                self.create_subscription(JointState, 'joint_states', self._on_joints, qos,
+                                         event_callbacks=quiet),
+                self.create_subscription(Imu, 'imu', self._on_imu, qos,
+                                         event_callbacks=quiet))
             self.get_logger().info(f'{self.policy.arch} controller ready: {path} '
                                    f'({self.policy.genome_size} genes, task {record.task})')
+
+        def lockstep_subscriptions(self):
+            """The per-step subscriptions, served by :func:`lowg_rover_sim.spin.spin`'s lean
+            lane."""
+            return self._per_step_subscriptions
 
         def _on_set_parameters(self, parameters):
             for parameter in parameters:
