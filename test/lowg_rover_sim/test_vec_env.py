@@ -37,7 +37,7 @@ def test_unknown_task_lists_the_valid_ones():
         make_vec('pluto', 1)
 
 
-@pytest.mark.parametrize('task', ['moon', 'halfcheetah'])
+@pytest.mark.parametrize('task', ['moon', 'halfcheetah', 'ant'])
 def test_episode_is_bit_identical_whatever_the_batch_and_threads(task):
     steps = 60
     big = make_vec(task, 64, num_threads=2, autoreset=False)
@@ -52,6 +52,44 @@ def test_episode_is_bit_identical_whatever_the_batch_and_threads(task):
         assert np.array_equal(rew_one[:, 0], rew_big[:, row])
     big.close()
     single.close()
+
+
+@pytest.mark.parametrize('task', ['moon', 'ant'])
+def test_a_batch_with_ended_episodes_steps_the_others_exactly_as_alone(task):
+    """Once some episodes end, only the others are stepped (a subset of the rows): they
+    still give the bits of an episode run alone."""
+    steps, n = 30, 12
+    big = make_vec(task, n, num_threads=2, autoreset=False)
+    single = make_vec(task, 1, num_threads=1, autoreset=False)
+    seeds = list(range(200, 200 + n))
+    controls = open_loop_controls(np.random.default_rng(2), steps, n, big.task.act_dim,
+                                  big.task.dt_s)
+    controls[3, 1::3, 0] = np.nan  # these end at step 3, as failures
+    obs_big, rew_big = run_episode_rows(big, controls, seeds)
+    assert big.episode_done[1::3].all() and not big.episode_done[0::3].any()
+    for row in (0, 5, 11):
+        obs_one, rew_one = run_episode_rows(single, controls[:, row:row + 1], [seeds[row]])
+        assert np.array_equal(obs_one[:, 0], obs_big[:, row])
+        assert np.array_equal(rew_one[:, 0], rew_big[:, row])
+    big.close()
+    single.close()
+
+
+def test_the_gymnasium_tasks_python_loop_gives_the_compiled_loops_bits():
+    """Without numba the threads run the Python loop over environments: the same calls, so
+    the same bits as the compiled loop."""
+    compiled = make_vec('ant', 16, num_threads=2, autoreset=False)
+    python = make_vec('ant', 16, num_threads=2, autoreset=False)
+    python._physics._chunk = python._physics._python_chunk
+    assert compiled._physics._chunk != compiled._physics._python_chunk
+    controls = open_loop_controls(np.random.default_rng(3), 20, 16, 8, 0.05)
+    seeds = list(range(16))
+    for a, b in zip(run_episode_rows(compiled, controls, seeds),
+                    run_episode_rows(python, controls, seeds)):
+        assert np.array_equal(a, b)
+    assert np.array_equal(compiled.buffers.cfrc_ext, python.buffers.cfrc_ext)
+    compiled.close()
+    python.close()
 
 
 def test_int_seed_gives_each_env_its_own_stream_depending_only_on_seed_and_index():
