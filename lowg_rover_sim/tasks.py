@@ -45,6 +45,26 @@ class StepBuffers:
                    np.zeros((n, model.nbody, 6)) if with_cfrc_ext else None)
 
 
+@dataclass
+class StepOutputs:
+    """What a task computes from the buffers after a control step, one row per env."""
+
+    terms: dict            # name -> (N,) reward term; they sum to the reward
+    terminated: np.ndarray  # (N,) bool, by the task's rule
+    obs: np.ndarray        # (N, obs_dim)
+    x_velocity: np.ndarray  # (N,) m/s of the forward position
+    state_finite: np.ndarray  # (N,) bool: qpos and qvel sums finite
+
+
+def finite_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N,) bool: the rows of (N, .) ``a`` and ``b`` whose sums are finite, which is when
+    every number is (or when one is so large that the sum overflows: no meaningful value
+    either). The common case, all finite, costs one sum of each array."""
+    if np.isfinite(a.sum() + b.sum()):
+        return np.ones(a.shape[0], dtype=bool)
+    return np.isfinite(a.sum(axis=1)) & np.isfinite(b.sum(axis=1))
+
+
 class Task:
     """A batched task. Subclasses define the model, observation, reward and termination.
 
@@ -99,6 +119,15 @@ class Task:
     def reward(self, buf: StepBuffers, x_before: np.ndarray, actions: np.ndarray):
         """Return (terms: name -> (N,) array, terminated (N,) bool). Reward = sum(terms)."""
         raise NotImplementedError
+
+    def step_outputs(self, buf: StepBuffers, x_before: np.ndarray,
+                     actions: np.ndarray) -> StepOutputs:
+        """Everything the vector env needs after a step: reward terms, termination,
+        observation, forward velocity and the finiteness of the state, for every row."""
+        terms, terminated = self.reward(buf, x_before, actions)
+        return StepOutputs(terms, terminated, self.observe(buf),
+                           (self.x_position(buf) - x_before) / self.dt_s,
+                           finite_rows(buf.qpos, buf.qvel))
 
 
 def _copy_plan(parts):
@@ -171,6 +200,11 @@ class RoverTask(Task):
             ('qpos', self.index.leg_qpos), ('qvel', self.index.joint_qvel),
             ('sensors', self.index.imu_quat), ('sensors', self.index.imu_gyro),
             ('sensors', self.index.imu_accel)])
+        sensors = [np.arange(part.start, part.stop) for part in
+                   (self.index.imu_quat, self.index.imu_gyro, self.index.imu_accel)]
+        self._obs_addresses = (self.index.leg_qpos.astype(np.int64),
+                               self.index.joint_qvel.astype(np.int64),
+                               np.concatenate(sensors).astype(np.int64))
 
     @functools.cached_property
     def effort_limits(self):
@@ -196,19 +230,59 @@ class RoverTask(Task):
             obs[:, column] = sources[source][:, index]
         return obs
 
+    def step_outputs(self, buf, x_before, actions):
+        """As :meth:`Task.step_outputs`, in one compiled pass over the rows
+        (:mod:`.rover_kernels`, the same bits); the numpy path without numba."""
+        kernel = _rover_kernel()
+        if kernel is None:
+            return super().step_outputs(buf, x_before, actions)
+        world, i, n = self.world, self.index, buf.qpos.shape[0]
+        terms, touched = np.empty((len(self.reward_terms), n)), np.empty(n, dtype=bool)
+        finite, obs, x_velocity = np.empty(n, dtype=bool), np.empty((n, self.obs_dim)), \
+            np.empty(n)
+        kernel(buf.qpos, buf.qvel, buf.sensordata, buf.sensor_max, x_before,
+               np.ascontiguousarray(actions, dtype=np.float64), self.dt_s,
+               world.reward.forward_weight, world.energy_weight, world.impact_weight,
+               world.impact_threshold_n, world.reward.survival_reward, i.limb_touch,
+               i.body_touch, i.wheel_touch, *self._obs_addresses, terms, touched, finite,
+               obs, x_velocity)
+        return StepOutputs(dict(zip(self.reward_terms, terms)), touched, obs, x_velocity,
+                           finite)
+
     def reward(self, buf, x_before, actions):
         world, i = self.world, self.index
         x_velocity = (self.x_position(buf) - x_before) / self.dt_s
         force = buf.sensor_max[:, i.limb_touch]
-        excess = np.maximum(force - world.impact_threshold_n, 0.0).sum(axis=1)
+        # the sums' order is fixed, whatever the arrays' layout (numpy's row sum of a
+        # C-ordered array is pairwise, of an F-ordered one left to right), so that the
+        # compiled kernel can give the same bits: limbs left to right, actions pairwise
+        parts = np.maximum(force - world.impact_threshold_n, 0.0)
+        excess = parts[:, 0].copy()
+        for k in range(1, parts.shape[1]):
+            excess += parts[:, k]
         touched = (buf.sensor_max[:, i.body_touch] > 0) | (buf.sensor_max[:, i.wheel_touch] > 0)
         terms = {
             'reward_forward': world.reward.forward_weight * x_velocity,
-            'reward_energy': -world.energy_weight * np.square(actions).sum(axis=1),
+            'reward_energy': -world.energy_weight * np.square(
+                np.ascontiguousarray(actions)).sum(axis=1),
             'reward_impact': -world.impact_weight * excess,
             'reward_survive': np.where(touched, 0.0, world.reward.survival_reward),
         }
         return terms, touched
+
+
+_KERNEL = []
+
+
+def _rover_kernel():
+    """``rover_kernels.rover_step_outputs``, or None without numba (imported once)."""
+    if not _KERNEL:
+        try:
+            from lowg_rover_sim.rover_kernels import rover_step_outputs
+        except ImportError:
+            rover_step_outputs = None
+        _KERNEL.append(rover_step_outputs)
+    return _KERNEL[0]
 
 
 class GymnasiumTask(Task):

@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 from lowg_rover_sim.physics import BatchPhysics, ThreadedPhysics
-from lowg_rover_sim.tasks import make_task, RoverTask, StepBuffers, Task
+from lowg_rover_sim.tasks import finite_rows, make_task, RoverTask, StepBuffers, Task
 
 
 def default_threads() -> int:
@@ -173,7 +173,7 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         resetting = self._pending_reset.copy()
         if resetting.any():
             self._reset_rows(np.flatnonzero(resetting).tolist())
-        finite = _finite_rows(efforts, actions)
+        finite = finite_rows(efforts, actions)
         live = ~self._done & ~resetting
         stepping = live & finite
         everyone = bool(stepping.all())  # the common case: no masked copies
@@ -186,9 +186,10 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         self._steps[stepping] += 1
 
         safe_actions = actions if everyone else np.where(finite[:, None], actions, 0.0)
-        terms, terminated = self.task.reward(self._buf, x_before, safe_actions)
-        # row sums again: a state beyond any physical value is an instability too
-        state_ok = (_finite_rows(self._buf.qpos, self._buf.qvel)
+        out = self.task.step_outputs(self._buf, x_before, safe_actions)
+        terms, terminated = out.terms, out.terminated
+        # a state beyond any physical value (its row sum not finite) is an instability too
+        state_ok = (out.state_finite
                     & (np.abs(self._buf.time_s - self._steps * self._step_time_s)
                        < 0.5 * self.model.opt.timestep))
         failure = live & ~(finite & state_ok)
@@ -203,15 +204,14 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
             reward += value
         terminated = live & (failure | (terminated & counted))
         truncated = counted & ~terminated & (self._steps >= self.task.max_episode_steps)
-        obs = self.task.observe(self._buf)
+        obs = out.obs
         if failure.any():
             obs[failure] = 0.0
         ended = terminated | truncated
         self._done |= ended
         if self.autoreset:
             self._pending_reset = ended.copy()
-        info.update(x_velocity=np.where(counted, (self.task.x_position(self._buf) - x_before)
-                                        / self.task.dt_s, 0.0),
+        info.update(x_velocity=np.where(counted, out.x_velocity, 0.0),
                     failure=failure, active=live | resetting,
                     episode_step=self._steps.copy())
         return obs, reward, terminated, truncated, info
@@ -241,15 +241,6 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         if self._physics is not None:
             self._physics.close()
             self._physics = None
-
-
-def _finite_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(N,) bool: the rows of (N, .) ``a`` and ``b`` whose sums are finite, which is when
-    every number is (or when one is so large that the sum overflows: no meaningful value
-    either). The common case, all finite, costs one sum of each array."""
-    if np.isfinite(a.sum() + b.sum()):
-        return np.ones(a.shape[0], dtype=bool)
-    return np.isfinite(a.sum(axis=1)) & np.isfinite(b.sum(axis=1))
 
 
 def make_vec(task: str, num_envs: int, *, seed: int | None = None,
