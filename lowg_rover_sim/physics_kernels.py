@@ -6,6 +6,11 @@ The loop over environments calls MuJoCo's C functions (``mj_setState``, ``mj_ste
 two ``mj_step`` calls. The calls and their order are exactly those of the Python loop,
 so the results are the same bits. Imported only when a threaded Gymnasium batch is made;
 without numba or the library (``ImportError``) the Python loop runs instead.
+
+An engine error (``mju_error``: a MuJoCo bug or a broken model, never an instability,
+which MuJoCo reports as a warning and the vector env as a failed episode) cannot become
+a Python exception on this path: MuJoCo prints it and ends the process, where the
+Python loop would raise it.
 """
 import ctypes
 import glob
