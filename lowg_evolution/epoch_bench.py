@@ -27,7 +27,7 @@ import numpy as np
 
 from lowg_evolution.evolution import Evolution
 from lowg_evolution.run_config import load_run_config
-from lowg_rover_sim.bench import measure_env, single_thread_mj_step_rate
+from lowg_rover_sim.bench import bench_round, make_envs
 from lowg_rover_sim.resources import resource_path
 
 
@@ -73,10 +73,12 @@ def main(argv=None) -> int:
     eval_rate = float(steps.sum() / walls.sum())
     first_rate = float(steps[0] / walls[0])
     same_limit = same_episode_physics_limit(config, evolution, args.threads)
-    bench_rate, _, controls, env = measure_env(args.task, 1500, args.threads, 40, 0)
-    env.close()
-    mj_rate = single_thread_mj_step_rate(args.task, 1500, controls, 0)
-    limit = args.threads * mj_rate / env.task.frame_skip
+    multi, single, controls = make_envs(args.task, 1500, args.threads, 40, 0)
+    bench = bench_round(multi, single, controls, 0)
+    multi.close()
+    single.close()
+    bench_rate = bench.env_steps_per_s
+    limit = args.threads * bench.single_mj_steps_per_s / multi.task.frame_skip
     result = {
         'generations_timed': len(rows), 'seconds_per_generation': round(per_generation, 2),
         'epoch_estimate_s': round(per_generation * 102, 1),
