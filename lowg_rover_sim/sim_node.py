@@ -44,6 +44,7 @@ import array
 import os
 import signal
 import sys
+import threading
 
 import numpy as np
 
@@ -554,6 +555,11 @@ def run_node(node_factory, argv=None) -> int:
         if rclpy.ok():
             raise
     finally:
+        # the node has stopped; should the middleware's teardown hang (seen, rarely, with
+        # several nodes stopping at once), the process still ends, and says so
+        watchdog = threading.Timer(TEARDOWN_GRACE_S, _end_stuck_teardown)
+        watchdog.daemon = True
+        watchdog.start()
         try:  # a signal arriving during the cleanup is still a clean stop
             # rclpy also forwards SIGINT to Python, whose KeyboardInterrupt may still be
             # pending; once we are stopping, no later signal may turn exit 0 into a crash
@@ -564,7 +570,20 @@ def run_node(node_factory, argv=None) -> int:
             rclpy.try_shutdown()
         except KeyboardInterrupt:
             pass
+        finally:
+            watchdog.cancel()
     return 0
+
+
+#: seconds the node's teardown (destroying the node, shutting rclpy down) may take
+TEARDOWN_GRACE_S = 5.0
+
+
+def _end_stuck_teardown() -> None:
+    sys.stderr.write(f'lowg: the ROS teardown did not finish within {TEARDOWN_GRACE_S:g} s '
+                     'of the node stopping; exiting without it\n')
+    sys.stderr.flush()
+    os._exit(0)
 
 
 def main(argv=None) -> int:

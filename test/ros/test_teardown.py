@@ -1,0 +1,42 @@
+"""A node whose ROS teardown hangs still ends soon after SIGINT, with exit 0 and a note."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from lowg_rover_sim.sim_node import TEARDOWN_GRACE_S
+
+HANGING_NODE = """
+import sys, time
+from rclpy.node import Node
+from lowg_rover_sim.sim_node import run_node
+
+class Hanging(Node):
+    def __init__(self):
+        super().__init__('lowg_hanging_teardown')
+        self.create_timer(0.05, lambda: print('up', flush=True))
+
+    def destroy_node(self):
+        time.sleep(600)  # a teardown that never ends
+
+sys.exit(run_node(Hanging, []))
+"""
+
+
+def test_a_hanging_teardown_ends_within_the_grace_time():
+    process = subprocess.Popen([sys.executable, '-c', HANGING_NODE], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    try:
+        assert process.stdout.readline().strip() == 'up'
+        start = time.monotonic()
+        process.send_signal(signal.SIGINT)
+        code = process.wait(timeout=TEARDOWN_GRACE_S + 10)
+        elapsed = time.monotonic() - start
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert code == 0
+    assert TEARDOWN_GRACE_S - 0.5 <= elapsed <= TEARDOWN_GRACE_S + 5
+    assert 'teardown did not finish' in process.stderr.read()
