@@ -160,8 +160,9 @@ class Graph:
             out.close()
         self._logs.clear()
         codes = {name: p.returncode for name, p in self.processes.items()}
-        if any(code == -signal.SIGKILL for code in codes.values()):
-            clean_shared_memory()  # a killed node leaves its Fast DDS segments behind
+        # a node killed, or one whose stuck teardown ended it (exit 0), leaves its Fast DDS
+        # segments behind; the cleaner keeps those of live processes
+        clean_shared_memory()
         return codes
 
     def __enter__(self):

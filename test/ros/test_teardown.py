@@ -5,6 +5,7 @@ import subprocess
 import sys
 import time
 
+from lowg_rover_sim.graph import clean_shared_memory
 from lowg_rover_sim.sim_node import TEARDOWN_GRACE_S
 
 HANGING_NODE = """
@@ -37,6 +38,7 @@ def test_a_hanging_teardown_ends_within_the_grace_time():
         if process.poll() is None:
             process.kill()
             process.wait()
+        clean_shared_memory()  # the cut-short teardown left its segments behind
     assert code == 0
     assert TEARDOWN_GRACE_S - 0.5 <= elapsed <= TEARDOWN_GRACE_S + 5
     assert 'teardown did not finish' in process.stderr.read()
