@@ -39,7 +39,7 @@ setup(
     install_requires=[
         'numpy>=1.26,<3',
         'scipy>=1.11,<2',
-        'mujoco>=3.3,<5',
+        'mujoco>=4.0.1,<5',  # mujoco.batch (lowg_rover_sim.physics)
         'gymnasium[mujoco]>=1.1,<2',
         'pyyaml>=6,<7',
         'rosbags>=0.10,<0.12',
