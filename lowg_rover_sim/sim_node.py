@@ -555,24 +555,36 @@ def run_node(node_factory, argv=None) -> int:
         if rclpy.ok():
             raise
     finally:
-        # the node has stopped; should the middleware's teardown hang (seen, rarely, with
-        # several nodes stopping at once), the process still ends, and says so
-        watchdog = threading.Timer(TEARDOWN_GRACE_S, _end_stuck_teardown)
-        watchdog.daemon = True
-        watchdog.start()
-        try:  # a signal arriving during the cleanup is still a clean stop
-            # rclpy also forwards SIGINT to Python, whose KeyboardInterrupt may still be
-            # pending; once we are stopping, no later signal may turn exit 0 into a crash
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-            signal.signal(signal.SIGTERM, signal.SIG_IGN)
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-        except KeyboardInterrupt:
-            pass
-        finally:
-            watchdog.cancel()
+        # rclpy also forwards SIGINT to Python, whose KeyboardInterrupt may still be on its
+        # way (rclpy's own handler may have ended the spin first); once we are stopping, no
+        # signal may turn exit 0 into a crash, so they are ignored first of all
+        try:
+            _ignore_stop_signals()
+        except KeyboardInterrupt:  # the one that was already on its way
+            _ignore_stop_signals()
+        _teardown(node)
     return 0
+
+
+def _ignore_stop_signals() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
+def _teardown(node) -> None:
+    """Destroy ``node`` and shut rclpy down. Should the middleware's teardown hang (seen,
+    rarely, with several nodes stopping at once), the process still ends, and says so."""
+    import rclpy
+
+    watchdog = threading.Timer(TEARDOWN_GRACE_S, _end_stuck_teardown)
+    watchdog.daemon = True
+    watchdog.start()
+    try:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    finally:
+        watchdog.cancel()
 
 
 #: seconds the node's teardown (destroying the node, shutting rclpy down) may take
