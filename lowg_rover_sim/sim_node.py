@@ -567,8 +567,14 @@ def run_node(node_factory, argv=None) -> int:
 
 
 def _ignore_stop_signals() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    # a handler that does nothing, not SIG_IGN: a signal already caught but not yet handed
+    # to Python then finds a callable (SIG_IGN would make Python print a race warning)
+    signal.signal(signal.SIGINT, _stopping)
+    signal.signal(signal.SIGTERM, _stopping)
+
+
+def _stopping(signum, frame) -> None:
+    """Handler of SIGINT/SIGTERM once a node is stopping: nothing more to do."""
 
 
 def _teardown(node) -> None:
