@@ -85,7 +85,6 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         backend = BatchPhysics if isinstance(task, RoverTask) else ThreadedPhysics
         self._physics = backend(task, self.num_envs, self.num_threads)
         self._physics.bind(self._buf)
-        self._ctrl = np.zeros((self.num_envs, task.act_dim))
         self._seed = seed
         self._rngs = [None] * self.num_envs
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
@@ -98,13 +97,15 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         thread on the Python-thread path, only inside the ``mj_step`` calls)."""
 
     # -- physics -------------------------------------------------------------------------
-    def _run_physics(self, mask: np.ndarray) -> None:
+    def _run_physics(self, mask: np.ndarray, efforts: np.ndarray) -> None:
+        """Step the environments of ``mask`` with their rows of ``efforts`` (N, nu)."""
         if not mask.any():
             return
         everyone = bool(mask.all())
         rows = None if everyone else np.flatnonzero(mask)
         self.mj_steps += int(mask.sum()) * self.task.frame_skip
-        efforts = self._ctrl if everyone else self._ctrl[rows]
+        # C order: the compiled loop hands MuJoCo each row's address
+        efforts = np.ascontiguousarray(efforts if everyone else efforts[rows])
         self.physics_seconds += self._physics.step(efforts, rows, self._buf)
 
     def _start_from(self, i: int, qpos: np.ndarray, qvel: np.ndarray) -> None:
@@ -178,11 +179,7 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         stepping = live & finite
         everyone = bool(stepping.all())  # the common case: no masked copies
         x_before = self.task.x_position(self._buf)
-        if everyone:
-            self._ctrl[:] = efforts
-        else:
-            self._ctrl[stepping] = efforts[stepping]
-        self._run_physics(stepping)
+        self._run_physics(stepping, efforts)
         self._steps[stepping] += 1
 
         safe_actions = actions if everyone else np.where(finite[:, None], actions, 0.0)

@@ -20,6 +20,18 @@ def run_episode_rows(env, controls, seeds):
     return np.array(out_obs), np.array(out_rew)
 
 
+def assert_rows_as_alone(big, controls, seeds, rows):
+    """Run ``big`` through controls (steps, N, act) from ``seeds``; each of ``rows`` gives
+    the observations and rewards of its episode run alone, on one thread, bit for bit."""
+    obs_big, rew_big = run_episode_rows(big, controls, seeds)
+    single = make_vec(big.task.name, 1, num_threads=1, autoreset=False)
+    for row in rows:
+        obs_one, rew_one = run_episode_rows(single, controls[:, row:row + 1], [seeds[row]])
+        assert np.array_equal(obs_one[:, 0], obs_big[:, row])
+        assert np.array_equal(rew_one[:, 0], rew_big[:, row])
+    single.close()
+
+
 @pytest.mark.parametrize('task', TASKS)
 def test_make_vec_builds_every_task(task):
     env = make_vec(task, 3, seed=0, num_threads=1)
@@ -41,17 +53,11 @@ def test_unknown_task_lists_the_valid_ones():
 def test_episode_is_bit_identical_whatever_the_batch_and_threads(task):
     steps = 60
     big = make_vec(task, 64, num_threads=2, autoreset=False)
-    single = make_vec(task, 1, num_threads=1, autoreset=False)
     seeds = list(range(100, 164))
     controls = open_loop_controls(np.random.default_rng(1), steps, 64, big.task.act_dim,
                                   big.task.dt_s)
-    obs_big, rew_big = run_episode_rows(big, controls, seeds)
-    for row in (0, 37, 63):
-        obs_one, rew_one = run_episode_rows(single, controls[:, row:row + 1], [seeds[row]])
-        assert np.array_equal(obs_one[:, 0], obs_big[:, row])
-        assert np.array_equal(rew_one[:, 0], rew_big[:, row])
+    assert_rows_as_alone(big, controls, seeds, (0, 37, 63))
     big.close()
-    single.close()
 
 
 @pytest.mark.parametrize('task', ['moon', 'ant'])
@@ -60,19 +66,13 @@ def test_a_batch_with_ended_episodes_steps_the_others_exactly_as_alone(task):
     still give the bits of an episode run alone."""
     steps, n = 30, 12
     big = make_vec(task, n, num_threads=2, autoreset=False)
-    single = make_vec(task, 1, num_threads=1, autoreset=False)
     seeds = list(range(200, 200 + n))
     controls = open_loop_controls(np.random.default_rng(2), steps, n, big.task.act_dim,
                                   big.task.dt_s)
     controls[3, 1::3, 0] = np.nan  # these end at step 3, as failures
-    obs_big, rew_big = run_episode_rows(big, controls, seeds)
+    assert_rows_as_alone(big, controls, seeds, (0, 5, 11))
     assert big.episode_done[1::3].all() and not big.episode_done[0::3].any()
-    for row in (0, 5, 11):
-        obs_one, rew_one = run_episode_rows(single, controls[:, row:row + 1], [seeds[row]])
-        assert np.array_equal(obs_one[:, 0], obs_big[:, row])
-        assert np.array_equal(rew_one[:, 0], rew_big[:, row])
     big.close()
-    single.close()
 
 
 def test_the_gymnasium_tasks_python_loop_gives_the_compiled_loops_bits():
