@@ -169,7 +169,8 @@ class _Group:
     def act(self) -> np.ndarray:
         """The controllers' actions for the current observations, (P * E, act_dim)."""
         self.policy_obs[:, :self.E] = self.obs.reshape(self.P, self.E, -1)
-        action, self.state = self.policy.step(self.params, self.state, self.policy_obs)
+        action, self.state = self.policy.step(self.params, self.state, self.policy_obs,
+                                              reuse_state=True)
         return action[:, :self.E].reshape(self.P * self.E, -1)
 
     def record(self, step_result) -> None:

@@ -25,6 +25,8 @@ same batch is timed right after each threaded step, as an evaluation runs them (
 physics has just swept the caches), and its median is printed beside the mean physics
 control step of the same round (``controller_to_physics``: the median over rounds).
 ``controller_step_hot_s`` is the same step timed alone, 50 in a row, caches warm.
+The policy step runs on one thread; ``controller_to_one_thread_physics`` sets it against
+the one-thread env's control step of the same round (core time against core time).
 The last line is one JSON object (``--json``).
 """
 import argparse
@@ -58,6 +60,7 @@ class Round:
     single_mj_steps_per_s: float  # the one-thread env's mj_step rate inside its calls
     policy_step_s: float | None   # median policy step, if timed
     physics_step_s: float         # mean control step of the threaded env
+    single_step_s: float          # mean control step of the one-thread env
 
 
 def bench_round(multi, single, controls: np.ndarray, seed: int, policy_timer=None) -> Round:
@@ -69,7 +72,7 @@ def bench_round(multi, single, controls: np.ndarray, seed: int, policy_timer=Non
         env.step(controls[0])  # warm up the threads
     inside, mj_steps, single_inside = (multi.physics_seconds, single.mj_steps,
                                        single.physics_seconds)
-    wall, policy_times = 0.0, []
+    wall, single_wall, policy_times = 0.0, 0.0, []
     for k in range(1, controls.shape[0]):
         for env in ((multi, single) if k % 2 else (single, multi)):
             t0 = time.perf_counter()
@@ -78,10 +81,13 @@ def bench_round(multi, single, controls: np.ndarray, seed: int, policy_timer=Non
                 wall += time.perf_counter() - t0
                 if policy_timer is not None:  # as an evaluation runs: step, then act
                     policy_times.append(policy_timer())
+            else:
+                single_wall += time.perf_counter() - t0
     steps = controls.shape[0] - 1
     return Round(multi.num_envs * steps / wall, (multi.physics_seconds - inside) / wall,
                  (single.mj_steps - mj_steps) / (single.physics_seconds - single_inside),
-                 float(np.median(policy_times)) if policy_times else None, wall / steps)
+                 float(np.median(policy_times)) if policy_times else None, wall / steps,
+                 single_wall / steps)
 
 
 def make_envs(task: str, envs: int, threads: int, steps: int, seed: int):
@@ -166,16 +172,22 @@ def main(argv=None) -> int:
         at = int(np.argsort(shares)[len(shares) // 2])
         policy_s, physics_s = rounds[at].policy_step_s, rounds[at].physics_step_s
         hot_s = float(np.median([timer() for _ in range(50)]))
+        one_thread_s = rounds[at].single_step_s
         result.update(controller=args.controller, controller_step_s=policy_s,
                       physics_control_step_s=physics_s,
                       controller_to_physics=round(shares[at], 4),
                       controller_to_physics_rounds=[round(x, 4) for x in shares],
-                      controller_step_hot_s=hot_s)
+                      controller_step_hot_s=hot_s,
+                      one_thread_physics_control_step_s=one_thread_s,
+                      controller_to_one_thread_physics=round(policy_s / one_thread_s, 4))
         print(f'{args.controller} policy step at {args.envs} rows: {policy_s * 1e3:.2f} ms '
               f'after a physics step ({hot_s * 1e3:.2f} ms alone, caches warm); physics '
               f'control step: {physics_s * 1e3:.2f} ms ({100 * shares[at]:.1f}%; rounds: '
               f'{", ".join(f"{100 * x:.1f}%" for x in shares)}; alone '
               f'{100 * hot_s / physics_s:.1f}%)')
+        print(f'  core time: the policy step runs on one thread, the physics on '
+              f'{args.threads}; on one thread the same physics step takes '
+              f'{one_thread_s * 1e3:.2f} ms ({100 * policy_s / one_thread_s:.1f}%)')
     multi.close()
     single.close()
     if not args.no_compare:

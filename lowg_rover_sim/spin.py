@@ -19,6 +19,15 @@ import time
 
 def spin(executor, node, *, poll_s: float = 0.01) -> None:
     """Spin ``node`` (added to ``executor``) until its context shuts down."""
+    from rclpy.executors import ExternalShutdownException
+
+    try:
+        _spin(executor, node, poll_s)
+    except ExternalShutdownException:  # the context shut down while the executor waited
+        pass
+
+
+def _spin(executor, node, poll_s: float) -> None:
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
     context = executor.context

@@ -11,8 +11,9 @@ class PolicyStepTimer:
 
     Genomes come from ``policy.init_genomes`` and observations are standard normal, both
     drawn from ``np.random.default_rng(seed)``; ``unpack`` and three warm-up steps are not
-    timed, and the state is carried from step to step as in an episode. A caller can
-    interleave the calls with other work it times, so that both see the same machine.
+    timed, and the state is carried from step to step as in an episode, in the same arrays
+    (``reuse_state``, as the evaluator steps it). A caller can interleave the calls with
+    other work it times, so that both see the same machine.
     """
 
     def __init__(self, policy, P: int, E: int, seed: int = 0):
@@ -28,7 +29,7 @@ class PolicyStepTimer:
         """Run one step; return its wall time in seconds."""
         obs = self._rng.standard_normal(self._shape)
         start = time.perf_counter()
-        _, self._state = self.policy.step(self._params, self._state, obs)
+        _, self._state = self.policy.step(self._params, self._state, obs, reuse_state=True)
         return time.perf_counter() - start
 
 

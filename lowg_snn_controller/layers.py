@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .compiled import constant, kernels
+
 #: rows of every BLAS gemm call; 8 costs at most 7 padding rows (E = 15 -> 16, E = 1 -> 8)
 GEMM_BLOCK_ROWS = 8
 
@@ -30,16 +32,20 @@ def padded_rows(episodes: int) -> int:
     return -(-episodes // GEMM_BLOCK_ROWS) * GEMM_BLOCK_ROWS
 
 
-def linear(x: np.ndarray, weight: np.ndarray, bias: np.ndarray | None = None) -> np.ndarray:
+def linear(x: np.ndarray, weight: np.ndarray, bias: np.ndarray | None = None, *,
+           relu: bool = False) -> np.ndarray:
     """Per-individual affine map, batch invariant.
 
     Args:
         x: ``(P, E, K)`` float32 or float64, ``E`` a multiple of :data:`GEMM_BLOCK_ROWS`.
         weight: ``(P, K, N)`` of the same dtype, C-contiguous.
-        bias: broadcastable to ``(P, E, N)`` (``(P, 1, N)`` or ``(P, E, N)``), or None.
+        bias: ``(P, 1, N)`` or ``(P, E, N)`` of the same dtype, or None.
+        relu: apply the rectified linear unit after the bias.
 
     Returns:
-        New ``(P, E, N)`` array ``x @ weight + bias``.
+        New ``(P, E, N)`` array ``x @ weight + bias`` (``maximum(.., 0)`` if ``relu``). The
+        bias (and ReLU) are one compiled pass with numba, NumPy's operations otherwise:
+        the same bits.
 
     """
     population, episodes, fan_in = x.shape
@@ -50,9 +56,20 @@ def linear(x: np.ndarray, weight: np.ndarray, bias: np.ndarray | None = None) ->
     blocks = np.ascontiguousarray(x).reshape(
         population, episodes // GEMM_BLOCK_ROWS, GEMM_BLOCK_ROWS, fan_in)
     out = np.matmul(blocks, weight[:, None, :, :]).reshape(population, episodes, -1)
+    compiled = dense_kernels()
+    if bias is not None and compiled is not None and bias.dtype == out.dtype \
+            and bias.flags.c_contiguous and bias.ndim == 3 \
+            and bias.shape[1] in (1, episodes) and bias.shape[::2] == out.shape[::2]:
+        compiled.add_bias(out, bias, relu, constant(0.0, out.dtype))
+        return out
     if bias is not None:
         out += bias
-    return out
+    return relu_(out) if relu else out
+
+
+def dense_kernels():
+    """The compiled passes of dense_kernels.py, or None without numba."""
+    return kernels('dense_kernels')
 
 
 def relu_(x: np.ndarray) -> np.ndarray:
@@ -72,38 +89,9 @@ def preprocessor(x: np.ndarray, params: dict, prefix: str = 'pre') -> np.ndarray
     ``(in, 2 in)``, ``<prefix>.hidden.bias``, ``<prefix>.out.weight`` ``(2 in, in)``,
     ``<prefix>.out.bias``. ``x``: ``(P, E, in)``; returns ``(P, E, in)`` in ``[-1, 1]``.
     """
-    hidden = relu_(linear(x, params[f'{prefix}.hidden.weight'], params[f'{prefix}.hidden.bias']))
+    hidden = linear(x, params[f'{prefix}.hidden.weight'], params[f'{prefix}.hidden.bias'],
+                    relu=True)
     return tanh_(linear(hidden, params[f'{prefix}.out.weight'], params[f'{prefix}.out.bias']))
-
-
-def _make_spike_kernel():
-    try:
-        import numba
-    except ImportError:
-        return None
-
-    @numba.njit(cache=True, nogil=True, boundscheck=False)
-    def kernel(sa, sb, sc, weight, out):
-        population, episodes, ka = sa.shape
-        kb, kc, n = sb.shape[2], sc.shape[2], weight.shape[2]
-        for p in range(population):
-            for e in range(episodes):
-                for j in range(n):
-                    out[p, e, j] = 0.0
-                for k in range(ka + kb + kc):
-                    if k < ka:
-                        spike = sa[p, e, k]
-                    elif k < ka + kb:
-                        spike = sb[p, e, k - ka]
-                    else:
-                        spike = sc[p, e, k - ka - kb]
-                    if spike:
-                        for j in range(n):
-                            out[p, e, j] += weight[p, k, j]
-    return kernel
-
-
-_SPIKE_KERNEL = []
 
 
 def spike_linear(spikes: list[np.ndarray], weight: np.ndarray) -> np.ndarray:
@@ -120,10 +108,8 @@ def spike_linear(spikes: list[np.ndarray], weight: np.ndarray) -> np.ndarray:
     are exact, adding 0 changes nothing), so both give the same bits. A BLAS product
     would not: float32 gemm sums in another order. Batch invariant either way.
     """
-    if not _SPIKE_KERNEL:
-        _SPIKE_KERNEL.append(_make_spike_kernel())
-    kernel = _SPIKE_KERNEL[0]
-    if kernel is None or len(spikes) > 3:
+    compiled = dense_kernels()
+    if compiled is None or len(spikes) > 3:
         inputs = np.concatenate(spikes, axis=2, dtype=weight.dtype)
         out = np.zeros(inputs.shape[:2] + weight.shape[2:], dtype=weight.dtype)
         for k in range(inputs.shape[2]):
@@ -132,6 +118,6 @@ def spike_linear(spikes: list[np.ndarray], weight: np.ndarray) -> np.ndarray:
     population, episodes = spikes[0].shape[:2]
     padded = list(spikes) + [np.zeros((population, episodes, 0), dtype=bool)] * (3 - len(spikes))
     out = np.empty((population, episodes, weight.shape[2]), dtype=weight.dtype)
-    kernel(*(np.ascontiguousarray(s, dtype=bool) for s in padded),
+    compiled.spike_sum(*(np.ascontiguousarray(s, dtype=bool) for s in padded),
            np.ascontiguousarray(weight), out)
     return out

@@ -47,7 +47,7 @@ class MLPNetwork(Network):
     def state_shapes(self):
         return {'history': (self.config['mlp']['history'], self.obs_dim)}
 
-    def step(self, params, state, obs):
+    def step(self, params, state, obs, in_place=False):
         history = np.concatenate([state['history'][:, :, 1:], obs[:, :, None, :]], axis=2)
         population, episodes = obs.shape[:2]
         x = history.reshape(population, episodes, -1)

@@ -1,17 +1,19 @@
 """Base class of the controller architectures (thesis 4.1).
 
 A network is pure: ``step(params, state, obs) -> (action, new_state)`` never modifies its
-arguments. ``params`` is the dict returned by :meth:`Network.prepare`, ``state`` a dict of
-arrays with leading axes ``(P, E)``; ``obs`` is ``(P, E, obs_dim)`` of the network's
-``dtype`` (``common.dtype``) and already
-sanitised (finite, clipped) by the policy, with ``E`` a multiple of
-``layers.GEMM_BLOCK_ROWS`` (the policy pads it, see layers.py).
+arguments, unless ``in_place=True`` allows it to write the new state into ``state``'s own
+arrays (the SNN does; the caller has given them up). ``params`` is the dict returned by
+:meth:`Network.prepare`, ``state`` a dict of arrays with leading axes ``(P, E)``; ``obs`` is
+``(P, E, obs_dim)`` of the network's ``dtype`` (``common.dtype``) and already sanitised
+(finite, clipped) by the policy, with ``E`` a multiple of ``layers.GEMM_BLOCK_ROWS`` (the
+policy pads it, see layers.py).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from .genome import GenomeLayout
+from .layers import dense_kernels
 
 
 class Network:
@@ -26,7 +28,11 @@ class Network:
         #: the arithmetic of the network (``common.dtype``): parameters and float states
         self.dtype = np.dtype(config['common']['dtype'])
         self.layout = GenomeLayout(self.gene_blocks())
-        self.row_vectors = frozenset(b.name for b in self.layout.blocks if len(b.shape) == 1)
+        #: 1-D blocks that :meth:`expand` materialises per episode row for NumPy's sake (the
+        #: compiled bias pass of layers.linear reads biases as they are)
+        self.row_vectors = frozenset(
+            b.name for b in self.layout.blocks if len(b.shape) == 1
+            and not (b.name.endswith('.bias') and dense_kernels() is not None))
 
     def gene_blocks(self):
         """Ordered list of GeneBlock (the genome layout)."""
@@ -73,5 +79,5 @@ class Network:
             }
         return cache[rows]
 
-    def step(self, params, state, obs):
+    def step(self, params, state, obs, in_place=False):
         raise NotImplementedError

@@ -24,6 +24,7 @@ from typing import Mapping
 
 import numpy as np
 
+from .compiled import constant, kernels
 from .layers import spike_linear
 from .scratch import scratch
 
@@ -175,7 +176,7 @@ class BerlandNeuron(NeuronModel):
         inputs = [np.ascontiguousarray(x, dtype=bool) for x in spikes]
         inputs += [np.zeros(shape[:2] + (0,), dtype=bool)] * (3 - len(inputs))
         berland_kernels().layer(*inputs, np.ascontiguousarray(weight, dtype=m.dtype), m, t,
-                                a, b, c, _two(m.dtype), new_m, new_t, fired,
+                                a, b, c, constant(2.0, m.dtype), new_m, new_t, fired,
                                 scratch('berland.current', shape[2:], m.dtype))
         return {'m': new_m, 't': new_t}, fired
 
@@ -196,30 +197,10 @@ def _fusable(m, t, a, b, c, current=None) -> bool:
             and all(x.shape in (shape, (shape[0], 1, shape[2])) for x in (a, b, c)))
 
 
-_KERNELS = []
-_TWOS = {}
-
-
-def _two(dtype) -> np.ndarray:
-    """``[2]`` in ``dtype``: the kernels divide by it, so that float32 arithmetic stays
-    float32 (a literal 2 would make numba compute in float64)."""
-    key = np.dtype(dtype).str
-    if key not in _TWOS:
-        _TWOS[key] = np.full(1, 2, dtype)
-    return _TWOS[key]
-
-
 def berland_kernels():
-    """The compiled kernels (``.neurons``, ``.layer``), or None without numba; imported
-    and compiled on first use (so that importing this package stays fast and numba-free
-    until a network steps)."""
-    if not _KERNELS:
-        try:
-            from . import berland_kernels as kernels
-        except ImportError:  # no numba: numpy only, same results, slower
-            kernels = None
-        _KERNELS.append(kernels)
-    return _KERNELS[0]
+    """The compiled kernels (``.neurons``, ``.layer``), or None without numba (numpy only,
+    same results, slower)."""
+    return kernels('berland_kernels')
 
 
 def berland_step_fused(m, t, current, a, b, c):
@@ -235,7 +216,7 @@ def berland_step_fused(m, t, current, a, b, c):
                               for x in (m, t, current, a, b, c))
     new_m, new_t = np.empty(current.shape, dtype), np.empty(current.shape, dtype)
     spikes = np.empty(current.shape, dtype=bool)
-    berland_kernels().neurons(m, t, current, a, b, c, _two(dtype), new_m, new_t, spikes)
+    berland_kernels().neurons(m, t, current, a, b, c, constant(2.0, dtype), new_m, new_t, spikes)
     return new_m, new_t, spikes
 
 

@@ -9,7 +9,8 @@
     action, state = policy.step(params, state, obs)      # (P, E, obs_dim) -> (P, E, act_dim)
     state = policy.reset_state(state, done)              # done (P, E) bool rows -> initial
 
-Nothing is modified in place: ``step`` and ``reset_state`` return new arrays. Observations
+Nothing is modified in place (unless ``step`` is told it may reuse the state it is given):
+``step`` and ``reset_state`` return new arrays. Observations
 are sanitised before use: NaN -> 0, then clipped to ``[-obs_clip, obs_clip]`` (+-inf becomes
 +-obs_clip), then cast to the network's ``common.dtype`` (float64 by default, or float32:
 the parameters, states and arithmetic are in it); actions are float64, finite and in
@@ -25,7 +26,7 @@ from typing import Mapping
 import numpy as np
 
 from .config import DEFAULTS, effective_config, to_jsonable, validate
-from .layers import padded_rows
+from .layers import dense_kernels, padded_rows
 from .mlp import MLPNetwork
 from .network import Network
 from .rnn import RNNNetwork
@@ -124,8 +125,15 @@ class Policy:
         self._checked_shapes[(population, episodes)] = {
             name: np.shape(value) for name, value in state.items()}
 
-    def step(self, params: PolicyParams, state: Mapping, obs: np.ndarray):
-        """One control step: ``obs (P, E, obs_dim)`` -> ``(action (P, E, act_dim), state)``."""
+    def step(self, params: PolicyParams, state: Mapping, obs: np.ndarray, *,
+             reuse_state: bool = False):
+        """One control step: ``obs (P, E, obs_dim)`` -> ``(action (P, E, act_dim), state)``.
+
+        ``reuse_state=True``: the caller gives ``state`` up, and the step may write the new
+        state into its arrays (the SNN does: a batch's state then stays in the same memory,
+        which costs the step less than filling new arrays). Use only the returned state
+        afterwards; the bits are those of a pure step.
+        """
         if not isinstance(params, PolicyParams) or params.arch != self.arch \
                 or params.genome_size != self.genome_size:
             raise ValueError("params: expected the result of this policy's unpack()")
@@ -136,11 +144,7 @@ class Policy:
                 f'got {obs.shape}')
         population, episodes = obs.shape[:2]
         self._check_state(state, population, episodes)
-        clip = self.config['common']['obs_clip']
-        obs = np.minimum(np.maximum(obs, -clip), clip)  # +-inf -> +-clip; NaN stays NaN ...
-        if np.isnan(obs.sum()):
-            obs[np.isnan(obs)] = 0.0  # ... and becomes 0
-        obs = obs.astype(self.network.dtype, copy=False)
+        obs = self._sanitized(obs)
         rows = padded_rows(episodes)
         if rows != episodes:  # fixed gemm block size, see layers.py
             filler = self._filler(population, rows - episodes)
@@ -149,7 +153,8 @@ class Policy:
                 [obs, np.zeros((population, rows - episodes, self.obs_dim), obs.dtype)],
                 axis=1)
         arrays = self.network.expand(params.arrays, rows, params.expanded)
-        action, new_state = self.network.step(arrays, state, obs)
+        action, new_state = self.network.step(arrays, state, obs,
+                                              reuse_state and rows == episodes)
         action = action[:, :episodes]
         if not np.isfinite(action.sum()):  # an absurd genome: NaN -> 0, +-inf -> +-1
             action = np.nan_to_num(action, nan=0.0)
@@ -157,6 +162,21 @@ class Policy:
         if rows != episodes:
             new_state = {k: v[:, :episodes] for k, v in new_state.items()}
         return action, new_state
+
+    def _sanitized(self, obs: np.ndarray) -> np.ndarray:
+        """A new array of the network's dtype: NaN -> 0, then clipped to
+        ``[-obs_clip, obs_clip]`` (+-inf -> +-obs_clip); one compiled pass with numba."""
+        clip = self.config['common']['obs_clip']
+        kernels = dense_kernels()
+        if kernels is not None:
+            obs = np.ascontiguousarray(obs)
+            out = np.empty(obs.shape, dtype=self.network.dtype)
+            kernels.sanitize(obs.reshape(-1), clip, out.reshape(-1))
+            return out
+        obs = np.minimum(np.maximum(obs, -clip), clip)  # +-inf -> +-clip; NaN stays NaN ...
+        if np.isnan(obs.sum()):
+            obs[np.isnan(obs)] = 0.0  # ... and becomes 0
+        return obs.astype(self.network.dtype, copy=False)
 
     def _filler(self, population: int, rows: int) -> dict[str, np.ndarray]:
         """Initial-state rows used as padding (cached; only ever read)."""

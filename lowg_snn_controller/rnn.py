@@ -57,7 +57,7 @@ class RNNNetwork(Network):
     def state_shapes(self):
         return {'recurrent': (self.recurrent_size,), 'output': (self.act_dim,)}
 
-    def step(self, params, state, obs):
+    def step(self, params, state, obs, in_place=False):
         pre = preprocessor(obs, params)
         recurrent_in = np.concatenate([pre, state['recurrent'], state['output']], axis=2)
         recurrent = tanh_(

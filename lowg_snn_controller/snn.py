@@ -24,7 +24,13 @@ unpack (``out.sine_table``) and a step looks its action up.
 
 State (leading axes ``(P, E)``): ``l{k}.<neuron state>`` (e.g. ``l1.m``, ``l1.t``),
 ``l2.spikes``, ``l3.spikes`` (bool, previous step), ``l3.train (P, E, N, act_dim)`` bool,
-oldest first, and ``l3.count`` (int64, spikes in the train). All start at rest (no spikes).
+a ring of the last N steps' L3 spikes whose oldest step is ``l3.cursor (P, E)`` (int64),
+and ``l3.count`` (int64, spikes in the train). All start at rest (no spikes).
+
+With Berland neurons and numba, the spiking layers and the decoding run as one compiled
+pass over the rows (snn_kernels.py), which can also update a state in place; the composed
+path below (any neuron model, or without numba) is the definition, and both give the
+same bits (tested).
 
 Genome blocks, in order: the 4 ``pre.*`` blocks; ``l1.weight (in, in)``;
 ``l1.<param> (in,)`` for each neuron parameter; ``l2.weight (in + c + a, c)`` (rows: from L1 |
@@ -36,6 +42,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .compiled import constant, kernels
 from .genome import GeneBlock, weight_block
 from .layers import linear, preprocessor
 from .network import Network
@@ -92,6 +99,7 @@ class SNNNetwork(Network):
         shapes['l2.spikes'] = (self.context_size,)
         shapes['l3.spikes'] = (self.act_dim,)
         shapes['l3.train'] = (self.config['snn']['spike_train_length'], self.act_dim)
+        shapes['l3.cursor'] = ()
         shapes['l3.count'] = (self.act_dim,)
         return shapes
 
@@ -106,6 +114,7 @@ class SNNNetwork(Network):
         state['l3.train'] = np.zeros(
             (population, episodes, self.config['snn']['spike_train_length'], self.act_dim),
             dtype=bool)
+        state['l3.cursor'] = np.zeros((population, episodes), dtype=np.int64)
         state['l3.count'] = np.zeros((population, episodes, self.act_dim), dtype=np.int64)
         return state
 
@@ -123,20 +132,60 @@ class SNNNetwork(Network):
             new_state[f'{layer}.{name}'] = value
         return fired
 
-    def step(self, params, state, obs):
+    def step(self, params, state, obs, in_place=False):
+        current = linear(preprocessor(obs, params), params['l1.weight'])
+        fused = self._fused_step(params, state, current, in_place)
+        if fused is not None:
+            return fused
         new_state = {}
-        pre = preprocessor(obs, params)
-        spikes1 = self._spiking_layer('l1', params, state, new_state,
-                                      current=linear(pre, params['l1.weight']))
+        spikes1 = self._spiking_layer('l1', params, state, new_state, current=current)
         spikes2 = self._spiking_layer('l2', params, state, new_state,
                                       spikes=[spikes1, state['l2.spikes'], state['l3.spikes']])
         spikes3 = self._spiking_layer('l3', params, state, new_state,
                                       spikes=[spikes2, state['l3.spikes']])
         new_state['l2.spikes'] = spikes2
         new_state['l3.spikes'] = spikes3
-        action, new_state['l3.train'], new_state['l3.count'] = self.decode(
-            state['l3.train'], spikes3, state['l3.count'], params['out.sine_table'],
-            params['out.gain'])
+        action, new_state['l3.train'], new_state['l3.cursor'], new_state['l3.count'] = \
+            self.decode(state['l3.train'], state['l3.cursor'], spikes3, state['l3.count'],
+                        params['out.sine_table'], params['out.gain'])
+        return action, new_state
+
+    _STATE_NAMES = ('l1.m', 'l1.t', 'l2.m', 'l2.t', 'l3.m', 'l3.t')
+    _PARAM_NAMES = ('l1.a', 'l1.b', 'l1.c', 'l2.a', 'l2.b', 'l2.c', 'l3.a', 'l3.b', 'l3.c')
+
+    def _fused_step(self, params, state, current, in_place):
+        """The spiking layers and decoding in one compiled pass (snn_kernels.py), the same
+        bits as the composed path; into ``state``'s own arrays if ``in_place``. None where
+        it does not apply (another neuron model, no numba, or arrays it does not take)."""
+        kernel = spiking_kernel() if self.neuron.name == 'berland' else None
+        if kernel is None:
+            return None
+        dtype = current.dtype
+        neuron_state = tuple(state[k] for k in self._STATE_NAMES)
+        neuron_params = tuple(params[k] for k in self._PARAM_NAMES)
+        typed = [(x, dtype) for x in neuron_state + neuron_params + (
+            current, params['l2.weight'], params['l3.weight'], params['out.sine_table'],
+            params['out.gain'])]
+        typed += [(state[k], bool) for k in ('l2.spikes', 'l3.spikes', 'l3.train')]
+        typed += [(state[k], np.int64) for k in ('l3.cursor', 'l3.count')]
+        if not (all(isinstance(x, np.ndarray) and x.dtype == want and x.flags.c_contiguous
+                    for x, want in typed)
+                and all(x.shape[1] == 1 for x in neuron_params)):
+            return None
+        if in_place:
+            new_state = dict(state)
+        else:
+            new_state = {k: np.empty_like(state[k]) for k in self._STATE_NAMES
+                         + ('l2.spikes', 'l3.spikes', 'l3.cursor', 'l3.count')}
+            new_state['l3.train'] = state['l3.train'].copy()  # the kernel writes one step
+        action = np.empty(state['l3.count'].shape, dtype=dtype)
+        kernel(current, neuron_state, neuron_params, (params['l2.weight'], params['l3.weight']),
+               (state['l2.spikes'], state['l3.spikes']), state['l3.train'], state['l3.cursor'],
+               state['l3.count'], params['out.sine_table'], params['out.gain'],
+               constant(0.5, dtype),
+               tuple(new_state[k] for k in self._STATE_NAMES),
+               (new_state['l2.spikes'], new_state['l3.spikes']), new_state['l3.train'],
+               new_state['l3.cursor'], new_state['l3.count'], action)
         return action, new_state
 
     def prepare(self, arrays):
@@ -150,40 +199,32 @@ class SNNNetwork(Network):
         return params
 
     @staticmethod
-    def decode(train, spikes, count, sine_table, gain):
-        """Output decoding ("Function of the output spikes"): shift this step's spikes
-        into the trains of the last N steps (oldest first) and keep their running count;
-        the action is ``sine_table[count]`` = ``sin(gain * (count / N))``.
+    def decode(train, cursor, spikes, count, sine_table, gain):
+        """Output decoding ("Function of the output spikes"): this step's spikes replace
+        the oldest step of the trains of the last N steps (``train (P, E, N, A)``, a ring
+        whose oldest step is ``cursor (P, E)``), the running ``count`` follows, and the
+        action is ``sine_table[count]`` = ``sin(gain * (count / N))``.
 
-        Returns ``(action (P, E, A), new train, new count)``; the inputs are not written.
+        Returns ``(action (P, E, A), new train, new cursor, new count)``; the inputs are
+        not written. A count outside ``[0, N]`` (only a state built by hand holds one)
+        takes ``sin(gain * (count / N))``, the rule itself, and a cursor outside the ring
+        counts as 0, as the compiled kernel does.
         """
-        kernel = decoding_kernel()
-        if kernel is not None and train.flags.c_contiguous and count.dtype == np.int64:
-            new_train, new_count = np.empty_like(train), np.empty_like(count)
-            new_train[:, :, :-1] = train[:, :, 1:]
-            action = np.empty(count.shape, dtype=sine_table.dtype)
-            kernel(train, np.ascontiguousarray(spikes), np.ascontiguousarray(count),
-                   sine_table, np.ascontiguousarray(gain), new_train, new_count, action)
-            return action, new_train, new_count
-        new_count = count + spikes
-        new_count -= train[:, :, 0]
-        new_train = np.concatenate([train[:, :, 1:], spikes[:, :, None, :]], axis=2)
         length = train.shape[2]
+        oldest = np.where((cursor >= 0) & (cursor < length), cursor, 0)[:, :, None, None]
+        new_count = count + spikes
+        new_count -= np.take_along_axis(train, oldest, axis=2)[:, :, 0]
+        new_train = train.copy()
+        np.put_along_axis(new_train, oldest, spikes[:, :, None, :], axis=2)
+        new_cursor = np.where(oldest[:, :, 0, 0] + 1 < length, oldest[:, :, 0, 0] + 1, 0)
         if new_count.min(initial=0) < 0 or new_count.max(initial=0) > length:
-            action = np.sin(gain * (new_count / length).astype(sine_table.dtype))  # the rule
-            return action, new_train, new_count
-        return np.take_along_axis(sine_table, new_count, axis=1), new_train, new_count
+            action = np.sin(gain * (new_count / length))  # the rule, as the kernel computes it
+            return action.astype(sine_table.dtype), new_train, new_cursor, new_count
+        action = np.take_along_axis(sine_table, new_count, axis=1)
+        return action, new_train, new_cursor, new_count
 
 
-_DECODING_KERNEL = []
-
-
-def decoding_kernel():
-    """The compiled decoding kernel, or None without numba (numpy then, same results)."""
-    if not _DECODING_KERNEL:
-        try:
-            from .decoding_kernels import decode
-        except ImportError:
-            decode = None
-        _DECODING_KERNEL.append(decode)
-    return _DECODING_KERNEL[0]
+def spiking_kernel():
+    """The compiled spiking step (snn_kernels.py), or None without numba."""
+    module = kernels('snn_kernels')
+    return None if module is None else module.spiking_step

@@ -132,34 +132,49 @@ def test_snn_no_spikes_means_zero_action():
 
 
 def test_snn_decoding_is_sine_of_gain_times_spike_frequency():
-    """Thesis 2.3.1 "Function of the output spikes": the compiled decoding (train shift,
-    running count, sine-table lookup) gives the literal rule's bits, as numpy does."""
-    from lowg_snn_controller.snn import decoding_kernel
-
+    """Thesis 2.3.1 "Function of the output spikes": the spikes of the last N steps are a
+    ring whose oldest step this step's spikes replace; the count follows, and the action is
+    sin(gain * count / N)."""
     policy = make_policy('snn', 8, 3, {'snn': {'spike_train_length': 7}})
     rng = np.random.default_rng(4)
     params = policy.unpack(policy.init_genomes(rng, 5)).arrays
     train = rng.random((5, 6, 7, 3)) < 0.3
+    cursor = rng.integers(0, 7, (5, 6))
     spikes = rng.random((5, 6, 3)) < 0.3
     count = train.sum(axis=2, dtype=np.int64)
-    action, new_train, new_count = policy.network.decode(train, spikes, count,
-                                                         params['out.sine_table'],
-                                                         params['out.gain'])
-    expected_train = np.concatenate([train[:, :, 1:], spikes[:, :, None]], axis=2)
+    action, new_train, new_cursor, new_count = policy.network.decode(
+        train, cursor, spikes, count, params['out.sine_table'], params['out.gain'])
+    expected_train = train.copy()
+    for p, e in np.ndindex(5, 6):
+        expected_train[p, e, cursor[p, e]] = spikes[p, e]
     assert np.array_equal(new_train, expected_train)
+    assert np.array_equal(new_cursor, (cursor + 1) % 7)
     assert np.array_equal(new_count, expected_train.sum(axis=2))
     gain = params['out.gain']  # the network's dtype, as the frequency k / N is made
     assert np.array_equal(action, np.sin(gain * (new_count / 7).astype(gain.dtype)))
-    if decoding_kernel() is not None:  # the numpy fallback gives the same bits
-        fallback = policy.network.decode(train, spikes, count.astype(np.int32),
-                                         params['out.sine_table'], params['out.gain'])
-        for got, want in zip(fallback, (action, new_train, new_count)):
-            assert np.array_equal(got, want)
     # a count no train can hold (a state built by hand) still follows the rule
     count[0, 0, 0] = 50
-    action, _, new_count = policy.network.decode(train, spikes, count, params['out.sine_table'],
-                                                 params['out.gain'])
+    action, _, _, new_count = policy.network.decode(
+        train, cursor, spikes, count, params['out.sine_table'], params['out.gain'])
     assert np.isclose(action[0, 0, 0], np.sin(gain[0, 0, 0] * new_count[0, 0, 0] / 7))
+
+
+def test_snn_output_frequency_counts_the_last_n_steps():
+    """Along an episode, the decoded count is the number of L3 spikes in the last N steps
+    (a longer train would keep more)."""
+    policy = make_policy('snn', 6, 2, {'snn': {'spike_train_length': 4}})
+    rng = np.random.default_rng(8)
+    genomes = policy.init_genomes(rng, 2)
+    genomes[:, policy.layout['l3.weight']] = 2.0  # L3 fires often, not always
+    params = policy.unpack(genomes)
+    state = policy.initial_state(2, 3)
+    fired = []
+    for _ in range(12):
+        _, state = policy.step(params, state, rng.normal(0, 3, (2, 3, 6)))
+        fired.append(state['l3.spikes'])
+        window = np.sum(fired[-4:], axis=0)
+        assert np.array_equal(state['l3.count'], window)
+    assert 0 < np.sum(fired) < np.size(fired)
 
 
 @pytest.mark.parametrize('arch', ARCHS)

@@ -40,7 +40,15 @@ def _run(lockstep: bool):
     node = _Node(context, lockstep)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    spinner = threading.Thread(target=spin, args=(executor, node), daemon=True)
+    errors = []
+
+    def spin_and_record():
+        try:
+            spin(executor, node)
+        except BaseException as error:  # noqa: B902 - the test reports it
+            errors.append(error)
+
+    spinner = threading.Thread(target=spin_and_record, daemon=True)
     spinner.start()
     peer = Node('lowg_spin_peer', context=context)
     peer_executor = SingleThreadedExecutor(context=context)
@@ -65,6 +73,7 @@ def _run(lockstep: bool):
         rclpy.shutdown(context=context)
         spinner.join(timeout=5.0)
         assert not spinner.is_alive(), 'spin() did not return after the shutdown'
+        assert not errors, f'spin() raised {errors[0]!r} on the shutdown'
         peer.destroy_node()
         node.destroy_node()
 

@@ -1,0 +1,62 @@
+"""Compiled (numba) passes of the layers and of the policy's input, see
+:func:`.layers.linear`, :func:`.layers.spike_linear` and :meth:`.policy.Policy.step`.
+
+Each is one pass doing what NumPy would do in two or three (and with a ``(P, 1, N)``
+bias read in place, where NumPy's broadcast add is slow), with the same IEEE operations,
+so the same bits. Imported on first use (``layers.dense_kernels()``), so that the package
+imports without numba; module level, so that numba's on-disk cache finds them.
+"""
+import numba
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def add_bias(out, bias, relu, zero):
+    """``out += bias``, then ``out = maximum(out, 0)`` if ``relu``, in place.
+
+    ``out (P, E, N)``; ``bias (P, 1, N)`` or ``(P, E, N)`` of ``out``'s dtype; ``zero``:
+    ``[0]`` in that dtype. The maximum is NumPy's: NaN stays NaN and -0.0 becomes 0.0.
+    """
+    population, episodes, size = out.shape
+    per_row = bias.shape[1] > 1
+    for p in range(population):
+        for e in range(episodes):
+            row, b = out[p, e], bias[p, e if per_row else 0]
+            if relu:
+                for j in range(size):
+                    v = row[j] + b[j]
+                    row[j] = v if (v > zero[0] or v != v) else zero[0]
+            else:
+                for j in range(size):
+                    row[j] += b[j]
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def sanitize(obs, clip, out):
+    """``out = where(isnan(obs), 0, minimum(maximum(obs, -clip), clip))`` cast to ``out``'s
+    dtype: NaN -> 0, +-inf and larger values -> +-clip. ``obs`` float64 and ``out``, 1-D
+    (the caller flattens C-ordered arrays)."""
+    for i in range(obs.shape[0]):
+        v = obs[i]
+        out[i] = 0.0 if v != v else min(max(v, -clip), clip)
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def spike_sum(sa, sb, sc, weight, out):
+    """``out = concat(sa, sb, sc) @ weight`` for bool spikes ``(P, E, K_i)``: the weight rows
+    of the inputs that spiked, added in input order (see :func:`.layers.spike_linear`)."""
+    population, episodes, ka = sa.shape
+    kb, kc, n = sb.shape[2], sc.shape[2], weight.shape[2]
+    for p in range(population):
+        for e in range(episodes):
+            for j in range(n):
+                out[p, e, j] = 0.0
+            for k in range(ka + kb + kc):
+                if k < ka:
+                    spike = sa[p, e, k]
+                elif k < ka + kb:
+                    spike = sb[p, e, k - ka]
+                else:
+                    spike = sc[p, e, k - ka - kb]
+                if spike:
+                    for j in range(n):
+                        out[p, e, j] += weight[p, k, j]

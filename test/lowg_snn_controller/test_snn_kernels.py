@@ -1,0 +1,138 @@
+"""The compiled SNN step (snn_kernels.py, dense_kernels.py) gives the bits of the NumPy
+definition, pure or updating its state in place."""
+import numpy as np
+import pytest
+
+from lowg_snn_controller import layers, make_policy, network, neurons, policy, snn
+
+numba = pytest.importorskip('numba', reason='without numba the NumPy path is the only one')
+
+DTYPES = ('float64', 'float32')
+
+
+def numpy_only(monkeypatch):
+    """Every compiled kernel of the controllers switched off (``monkeypatch.undo()``
+    switches them back on): the NumPy definition runs."""
+    monkeypatch.setattr(snn, 'spiking_kernel', lambda: None)
+    monkeypatch.setattr(neurons, 'berland_kernels', lambda: None)
+    for module in (layers, network, policy):
+        monkeypatch.setattr(module, 'dense_kernels', lambda: None)
+
+
+def episode(pol, genomes, observations, resets, reuse_state=False):
+    """Actions and final state of ``observations (T, P, E, obs)``; rows in ``resets[t]``
+    restart before step t."""
+    params = pol.unpack(genomes)
+    state = pol.initial_state(*observations.shape[1:3])
+    actions = []
+    for t, obs in enumerate(observations):
+        if t in resets:
+            state = pol.reset_state(state, resets[t])
+        action, state = pol.step(params, state, obs, reuse_state=reuse_state)
+        actions.append(action)
+    return np.array(actions), state
+
+
+def hard_inputs(rng, steps, P, E, obs_dim):
+    observations = rng.normal(0.0, 3.0, (steps, P, E, obs_dim))
+    observations[3, 0, 0, :3] = np.nan, np.inf, -np.inf
+    observations[5, -1, -1, 0] = 1e9
+    resets = {9: rng.random((P, E)) < 0.3}
+    return observations, resets
+
+
+@pytest.mark.parametrize('dtype', DTYPES)
+@pytest.mark.parametrize('sizes', [(35, 13, 10), (6, 2, 3)])
+def test_compiled_snn_step_is_the_numpy_definition(dtype, sizes, monkeypatch):
+    """Rover sizes and small ones, spiking hard, with non-finite observations and rows
+    that restart: the compiled path (pure and in place) and the NumPy one agree bit for
+    bit, in actions and in every state array."""
+    obs_dim, act_dim, length = sizes
+    config = {'common': {'dtype': dtype}, 'snn': {'spike_train_length': length}}
+    rng = np.random.default_rng(11)
+    observations, resets = hard_inputs(rng, 24, 3, 5, obs_dim)
+    numpy_only(monkeypatch)
+    pol = make_policy('snn', obs_dim, act_dim, config)
+    genomes = pol.init_genomes(rng, 3) * 2.0  # strong weights: many spikes
+    want_actions, want_state = episode(pol, genomes, observations, resets)
+    monkeypatch.undo()
+    compiled = make_policy('snn', obs_dim, act_dim, config)
+    assert compiled.network.row_vectors == frozenset({'out.gain'})  # biases read in place
+    for reuse_state in (False, True):
+        actions, state = episode(compiled, genomes, observations, resets, reuse_state)
+        np.testing.assert_array_equal(actions, want_actions)
+        assert state.keys() == want_state.keys()
+        for name, value in state.items():
+            assert value.dtype == want_state[name].dtype, name
+            np.testing.assert_array_equal(value, want_state[name], err_msg=name)
+    spikes = np.concatenate([want_state['l2.spikes'].ravel(), want_state['l3.train'].ravel()])
+    assert 0.02 < spikes.mean() < 0.98  # the comparison saw spikes and silences
+
+
+@pytest.mark.parametrize('arch', ('rnn', 'mlp'))
+def test_compiled_dense_passes_are_the_numpy_definition(arch, monkeypatch):
+    rng = np.random.default_rng(12)
+    observations, resets = hard_inputs(rng, 12, 3, 5, 9)
+    genomes = make_policy(arch, 9, 4).init_genomes(rng, 3) * 3.0
+    for dtype in DTYPES:
+        config = {'common': {'dtype': dtype}}
+        numpy_only(monkeypatch)
+        want, _ = episode(make_policy(arch, 9, 4, config), genomes, observations, resets)
+        monkeypatch.undo()
+        got, _ = episode(make_policy(arch, 9, 4, config), genomes, observations, resets)
+        np.testing.assert_array_equal(got, want)
+
+
+def test_reuse_state_updates_the_snn_state_in_place():
+    pol = make_policy('snn', 35, 13)
+    rng = np.random.default_rng(13)
+    params = pol.unpack(pol.init_genomes(rng, 2))
+    state = pol.initial_state(2, 8)
+    obs = rng.normal(0.0, 3.0, (2, 8, 35))
+    pure_action, pure_state = pol.step(params, state, obs)
+    for name, value in pure_state.items():
+        assert not np.shares_memory(value, state[name])
+    action, new_state = pol.step(params, state, obs, reuse_state=True)
+    np.testing.assert_array_equal(action, pure_action)
+    for name, value in new_state.items():
+        assert value is state[name]
+        np.testing.assert_array_equal(value, pure_state[name])
+
+
+@pytest.mark.parametrize('dtype', (np.float64, np.float32))
+@pytest.mark.parametrize('bias_rows', (1, 8))
+def test_bias_and_relu_pass_is_numpy(dtype, bias_rows):
+    rng = np.random.default_rng(14)
+    x = rng.normal(size=(3, 8, 5)).astype(dtype)
+    weight = rng.normal(size=(3, 5, 7)).astype(dtype)
+    bias = rng.normal(size=(3, bias_rows, 7)).astype(dtype)
+    x[0, 0, 0] = np.nan
+    x[1, 2, 3] = np.inf
+    bias[2, 0, :2] = -np.matmul(x[2, :1], weight[2])[0, :2]  # exact zeros before the ReLU
+    with np.errstate(invalid='ignore'):
+        plain = np.matmul(x, weight) + bias
+        for relu in (False, True):
+            got = layers.linear(x, weight, bias, relu=relu)
+            want = np.maximum(plain, 0.0) if relu else plain
+            assert got.dtype == dtype
+            np.testing.assert_array_equal(got, want)
+    # NumPy's maximum turns -0.0 into 0.0 and keeps NaN: so does the compiled pass
+    out = np.array([[[-0.0, np.nan, -1.0, 2.0]]], dtype)
+    want = np.maximum(out + dtype(-0.0), 0.0)
+    layers.dense_kernels().add_bias(out, np.full((1, 1, 4), -0.0, dtype), True,
+                                    np.zeros(1, dtype))
+    np.testing.assert_array_equal(out, want)
+    np.testing.assert_array_equal(np.signbit(out), np.signbit(want))
+
+
+@pytest.mark.parametrize('dtype', ('float64', 'float32'))
+def test_observation_sanitising_pass_is_numpy(dtype):
+    pol = make_policy('mlp', 6, 2, {'common': {'dtype': dtype, 'obs_clip': 50.0}})
+    obs = np.array([np.nan, np.inf, -np.inf, 1e300, -0.0, 49.999, -50.0, 1e-310, 3.3])
+    got = pol._sanitized(obs.reshape(3, 3)[:, ::-1])  # a non-contiguous view too
+    want = np.minimum(np.maximum(obs, -50.0), 50.0)
+    want[np.isnan(want)] = 0.0
+    want = want.astype(dtype).reshape(3, 3)[:, ::-1]
+    assert got.dtype == np.dtype(dtype)
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(np.signbit(got), np.signbit(want))
