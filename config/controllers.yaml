@@ -8,7 +8,11 @@ common:
   obs_clip: 1000.0          # NaN observations -> 0, +-inf and larger values -> +-obs_clip
   weight_init_scale: 1.0    # initial weights ~ N(0, (scale / sqrt(fan_in))^2)
   bias_init_std: 0.1        # initial biases ~ N(0, std^2)
-  dtype: float64            # the networks' arithmetic: float64, or float32 (SNN step ~15% faster)
+  # The networks' arithmetic: float32, or float64. The genome stays float64; the SNN step is
+  # bound by memory traffic (its weights: 6 MB in float32 at 100 individuals, 12 MB in
+  # float64), so float32 is about 1.5 times faster. Genome files keep the dtype they were
+  # evolved with (files written before this setting existed: float64).
+  dtype: float32
 
 mlp:
   history: 4                # (thesis) input = the last 4 observations concatenated

@@ -20,14 +20,17 @@ such pairs from the same reset; the figures are those of the round with the medi
 ratio, and ``ratio_rounds`` lists every round's.
 
 The rover's single-thread rate is also reported beside Ant-v5's, measured in the same run
-(``--no-compare`` skips that). With ``--controller ARCH`` one batched policy step at the
-same batch is timed right after each threaded step, as an evaluation runs them (the
-physics has just swept the caches), and its median is printed beside the mean physics
-control step of the same round (``controller_to_physics``: the median over rounds).
-``controller_step_hot_s`` is the same step timed alone, 50 in a row, caches warm.
-The policy step runs on one thread; ``controller_to_one_thread_physics`` sets it against
-the one-thread env's control step of the same round (core time against core time).
-The last line is one JSON object (``--json``).
+(``--no-compare`` skips that). With ``--controller ARCH``, ``--rounds`` more rounds drive
+the threaded env with that controller, as an evaluation does (100 individuals, each on
+``envs / 100`` of the environments; the policy acts, then the physics steps: see
+``lowg_snn_controller.bench.closed_loop_round``), and ``controller_to_physics`` is the
+median policy step against the median physics control step of the batch it drives (the
+median round; ``controller_to_physics_rounds`` lists all). The physics cost depends on
+the gait, so the open-loop rounds' physics step is reported beside it
+(``controller_to_open_loop_physics``). The policy runs on one thread:
+``controller_to_one_thread_physics`` sets it against the same physics on the one-thread
+env (core time against core time). ``controller_step_hot_s`` is the policy step timed
+alone, 50 in a row, caches warm. The last line is one JSON object (``--json``).
 """
 import argparse
 from dataclasses import dataclass
@@ -58,36 +61,28 @@ class Round:
     env_steps_per_s: float
     physics_share: float          # of the threaded env's time, inside its physics calls
     single_mj_steps_per_s: float  # the one-thread env's mj_step rate inside its calls
-    policy_step_s: float | None   # median policy step, if timed
     physics_step_s: float         # mean control step of the threaded env
-    single_step_s: float          # mean control step of the one-thread env
 
 
-def bench_round(multi, single, controls: np.ndarray, seed: int, policy_timer=None) -> Round:
+def bench_round(multi, single, controls: np.ndarray, seed: int) -> Round:
     """Step the threaded env ``multi`` and the one-thread env ``single`` alternately through
-    ``controls`` (steps, n, act), both from ``reset(seed)``; time one policy step right
-    after each step of ``multi`` when ``policy_timer`` is given."""
+    ``controls`` (steps, n, act), both from ``reset(seed)``."""
     for env in (multi, single):
         env.reset(seed=seed)
         env.step(controls[0])  # warm up the threads
     inside, mj_steps, single_inside = (multi.physics_seconds, single.mj_steps,
                                        single.physics_seconds)
-    wall, single_wall, policy_times = 0.0, 0.0, []
+    wall = 0.0
     for k in range(1, controls.shape[0]):
         for env in ((multi, single) if k % 2 else (single, multi)):
             t0 = time.perf_counter()
             env.step(controls[k])
             if env is multi:
                 wall += time.perf_counter() - t0
-                if policy_timer is not None:  # as an evaluation runs: step, then act
-                    policy_times.append(policy_timer())
-            else:
-                single_wall += time.perf_counter() - t0
     steps = controls.shape[0] - 1
     return Round(multi.num_envs * steps / wall, (multi.physics_seconds - inside) / wall,
                  (single.mj_steps - mj_steps) / (single.physics_seconds - single_inside),
-                 float(np.median(policy_times)) if policy_times else None, wall / steps,
-                 single_wall / steps)
+                 wall / steps)
 
 
 def make_envs(task: str, envs: int, threads: int, steps: int, seed: int):
@@ -99,19 +94,36 @@ def make_envs(task: str, envs: int, threads: int, steps: int, seed: int):
     return multi, single, controls
 
 
-def policy_timer(arch: str, env, envs: int):
-    """A timer of one batched policy step at ``envs`` rows (100 individuals x the rest), as
-    the evaluator runs it: the episode axis padded to whole 8-row gemm blocks (15 -> 16);
-    None without the controller package."""
-    try:
-        from lowg_snn_controller import make_policy
-        from lowg_snn_controller.bench import PolicyStepTimer
-        from lowg_snn_controller.layers import padded_rows
-    except ImportError:
-        return None
-    individuals = 100 if envs % 100 == 0 else 1
-    policy = make_policy(arch, env.task.obs_dim, env.task.act_dim)
-    return PolicyStepTimer(policy, individuals, padded_rows(envs // individuals))
+def controller_figures(arch: str, multi, single, args, open_loop_step_s: float) -> dict:
+    """``--controller``: the policy step against the physics step of the batch it drives
+    (see ``lowg_snn_controller.bench.closed_loop_round``), over ``args.rounds`` rounds."""
+    from lowg_snn_controller import make_policy
+    from lowg_snn_controller.bench import closed_loop_round, PolicyStepTimer
+    from lowg_snn_controller.layers import padded_rows
+
+    individuals = 100 if args.envs % 100 == 0 else 1
+    config = {'common': {'dtype': args.controller_dtype}} if args.controller_dtype else None
+    policy = make_policy(arch, multi.task.obs_dim, multi.task.act_dim, config)
+    rounds = [closed_loop_round(multi, single, policy, args.steps, args.seed, individuals)
+              for _ in range(args.rounds)]
+    shares = [r.policy_to_physics for r in rounds]
+    median = rounds[int(np.argsort(shares)[len(shares) // 2])]
+    timer = PolicyStepTimer(policy, individuals, padded_rows(args.envs // individuals),
+                            args.seed)
+    hot_s = float(np.median([timer() for _ in range(50)]))
+    return {
+        'controller': arch, 'controller_dtype': str(policy.network.dtype),
+        'controller_step_s': median.policy_step_s,
+        'physics_control_step_s': median.physics_step_s,
+        'controller_to_physics': round(median.policy_to_physics, 4),
+        'controller_to_physics_rounds': [round(x, 4) for x in shares],
+        'one_thread_physics_control_step_s': median.one_thread_step_s,
+        'controller_to_one_thread_physics': round(
+            median.policy_step_s / median.one_thread_step_s, 4),
+        'controller_step_hot_s': hot_s,
+        'open_loop_physics_control_step_s': open_loop_step_s,
+        'controller_to_open_loop_physics': round(median.policy_step_s / open_loop_step_s, 4),
+    }
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -123,9 +135,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--steps', type=int, default=60, help='control steps to time')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--rounds', type=int, default=3,
-                        help='alternating measurement rounds; the best of each is reported')
+                        help='measurement rounds (default 3); the median round is reported')
     parser.add_argument('--controller', choices=('snn', 'rnn', 'mlp'), default=None,
-                        help='also time one batched policy step of this architecture')
+                        help='also time the policy step of this architecture driving the batch')
+    parser.add_argument('--controller-dtype', choices=('float32', 'float64'), default=None,
+                        help="the controller's arithmetic (default: controllers.yaml's)")
     parser.add_argument('--no-compare', action='store_true',
                         help='skip the Ant-v5 single-thread reference')
     parser.add_argument('--json', action='store_true', help='end with one JSON line')
@@ -139,10 +153,8 @@ def main(argv=None) -> int:
         raise ValueError('--envs, --threads and --rounds must be >= 1 and --steps >= 2')
     multi, single, controls = make_envs(args.task, args.envs, args.threads, args.steps,
                                         args.seed)
-    timer = policy_timer(args.controller, multi, args.envs) if args.controller else None
     fs = multi.task.frame_skip
-    rounds = [bench_round(multi, single, controls, args.seed, timer)
-              for _ in range(args.rounds)]
+    rounds = [bench_round(multi, single, controls, args.seed) for _ in range(args.rounds)]
     ratios = [r.env_steps_per_s * fs / (args.threads * r.single_mj_steps_per_s)
               for r in rounds]
     median = rounds[int(np.argsort(ratios)[len(ratios) // 2])]
@@ -167,27 +179,22 @@ def main(argv=None) -> int:
           f'/ {fs}); ratio {rate / limit:.3f} (rounds: {", ".join(f"{r:.3f}" for r in ratios)})')
     print(f'  the physics calls alone run at {rate / share / limit:.3f} of the limit; '
           f'{1 - share:.1%} of the time is spent between them')
-    if args.controller and timer is not None:
-        shares = [r.policy_step_s / r.physics_step_s for r in rounds]
-        at = int(np.argsort(shares)[len(shares) // 2])
-        policy_s, physics_s = rounds[at].policy_step_s, rounds[at].physics_step_s
-        hot_s = float(np.median([timer() for _ in range(50)]))
-        one_thread_s = rounds[at].single_step_s
-        result.update(controller=args.controller, controller_step_s=policy_s,
-                      physics_control_step_s=physics_s,
-                      controller_to_physics=round(shares[at], 4),
-                      controller_to_physics_rounds=[round(x, 4) for x in shares],
-                      controller_step_hot_s=hot_s,
-                      one_thread_physics_control_step_s=one_thread_s,
-                      controller_to_one_thread_physics=round(policy_s / one_thread_s, 4))
-        print(f'{args.controller} policy step at {args.envs} rows: {policy_s * 1e3:.2f} ms '
-              f'after a physics step ({hot_s * 1e3:.2f} ms alone, caches warm); physics '
-              f'control step: {physics_s * 1e3:.2f} ms ({100 * shares[at]:.1f}%; rounds: '
-              f'{", ".join(f"{100 * x:.1f}%" for x in shares)}; alone '
-              f'{100 * hot_s / physics_s:.1f}%)')
-        print(f'  core time: the policy step runs on one thread, the physics on '
-              f'{args.threads}; on one thread the same physics step takes '
-              f'{one_thread_s * 1e3:.2f} ms ({100 * policy_s / one_thread_s:.1f}%)')
+    if args.controller:
+        figures = controller_figures(args.controller, multi, single, args,
+                                     median.physics_step_s)
+        result.update(figures)
+        print(f'{args.controller} ({figures["controller_dtype"]}) policy step at {args.envs} '
+              f'rows, driving the batch: {figures["controller_step_s"] * 1e3:.2f} ms, after '
+              f'each physics step of {figures["physics_control_step_s"] * 1e3:.2f} ms: '
+              f'{100 * figures["controller_to_physics"]:.1f}% (rounds: '
+              f'{", ".join(f"{100 * x:.1f}%" for x in figures["controller_to_physics_rounds"])})')
+        print(f'  alone, caches warm: {figures["controller_step_hot_s"] * 1e3:.2f} ms; the '
+              f'policy runs on one thread: against the same physics on one thread '
+              f'({figures["one_thread_physics_control_step_s"] * 1e3:.2f} ms) '
+              f'{100 * figures["controller_to_one_thread_physics"]:.1f}%; against the '
+              f"open-loop gait's physics step above "
+              f'({figures["open_loop_physics_control_step_s"] * 1e3:.2f} ms) '
+              f'{100 * figures["controller_to_open_loop_physics"]:.1f}%')
     multi.close()
     single.close()
     if not args.no_compare:

@@ -1,9 +1,12 @@
-"""Timing of one policy step (used by the project's benchmark command)."""
+"""Timing of policy steps (used by the project's benchmark command, ``lowg-bench``)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 import time
 
 import numpy as np
+
+from .layers import padded_rows
 
 
 class PolicyStepTimer:
@@ -38,6 +41,58 @@ def time_policy_step(policy, P: int, E: int, steps: int = 50, seed: int = 0) -> 
     (see :class:`PolicyStepTimer`)."""
     timer = PolicyStepTimer(policy, P, E, seed)
     return float(np.median([timer() for _ in range(steps)]))
+
+
+@dataclass(frozen=True)
+class ClosedLoopRound:
+    """Medians over the steps of one :func:`closed_loop_round`, in seconds."""
+
+    policy_step_s: float      # the batched policy step, each right after physics steps
+    physics_step_s: float     # the control step of the threaded env that the policy drives
+    one_thread_step_s: float  # the same control step on the one-thread env
+
+    @property
+    def policy_to_physics(self) -> float:
+        return self.policy_step_s / self.physics_step_s
+
+
+def closed_loop_round(multi, single, policy, steps: int, seed: int = 0,
+                      individuals: int = 100) -> ClosedLoopRound:
+    """Drive the vector env ``multi`` with ``policy`` for ``steps`` control steps, as an
+    evaluation does: ``individuals`` genomes from ``policy.init_genomes``
+    (``np.random.default_rng(seed)``), each on ``multi.num_envs / individuals`` of the
+    environments (rows individual-major, the episode axis padded to whole gemm blocks),
+    the state carried in place; each step the policy acts on the last observations, then
+    the physics steps. The physics cost depends on the gait, so the yardstick is the
+    physics of the episodes that this policy drives, not of an open-loop one.
+
+    ``single``, a one-thread env of the same task, size and seed, takes the same actions
+    right after ``multi`` (the physics is bit-identical across thread counts, so its
+    states are ``multi``'s): its step is the same physics on one core, to set the policy
+    step (one thread) against in core time. Both envs are reset with ``seed``.
+    """
+    n = multi.num_envs
+    if n % individuals:
+        raise ValueError(f'{n} environments do not split into {individuals} individuals')
+    episodes = n // individuals
+    rows = padded_rows(episodes)
+    params = policy.unpack(policy.init_genomes(np.random.default_rng(seed), individuals))
+    state = policy.initial_state(individuals, rows)
+    policy_obs = np.zeros((individuals, rows, policy.obs_dim))
+    obs, _ = multi.reset(seed=seed)
+    single.reset(seed=seed)
+    times = np.empty((steps, 3))
+    for k in range(steps):
+        policy_obs[:, :episodes] = obs.reshape(individuals, episodes, -1)
+        t0 = time.perf_counter()
+        action, state = policy.step(params, state, policy_obs, reuse_state=True)
+        action = action[:, :episodes].reshape(n, -1)
+        t1 = time.perf_counter()
+        obs = multi.step(action)[0]
+        t2 = time.perf_counter()
+        single.step(action)
+        times[k] = t1 - t0, t2 - t1, time.perf_counter() - t2
+    return ClosedLoopRound(*(float(x) for x in np.median(times[1:], axis=0)))
 
 
 def main():  # pragma: no cover - manual use: python -m lowg_snn_controller.bench

@@ -39,7 +39,7 @@ DEFAULTS: dict[str, Any] = {
         'obs_clip': 1000.0,  # observations: NaN -> 0, +-inf and beyond -> +-obs_clip
         'weight_init_scale': 1.0,  # weights ~ N(0, (scale / sqrt(fan_in))^2)
         'bias_init_std': 0.1,  # biases ~ N(0, std^2)
-        'dtype': 'float64',  # the networks' arithmetic: float64, or float32 (faster)
+        'dtype': 'float32',  # the networks' arithmetic: float32, or float64 (see the yaml)
     },
     'mlp': {
         'history': 4,  # thesis 4.1: last 4 observations concatenated

@@ -10,10 +10,10 @@
     state = policy.reset_state(state, done)              # done (P, E) bool rows -> initial
 
 Nothing is modified in place (unless ``step`` is told it may reuse the state it is given):
-``step`` and ``reset_state`` return new arrays. Observations
-are sanitised before use: NaN -> 0, then clipped to ``[-obs_clip, obs_clip]`` (+-inf becomes
-+-obs_clip), then cast to the network's ``common.dtype`` (float64 by default, or float32:
-the parameters, states and arithmetic are in it); actions are float64, finite and in
+``step`` and ``reset_state`` return new arrays. Observations are sanitised before use:
+NaN -> 0, then clipped to ``[-obs_clip, obs_clip]`` (+-inf becomes +-obs_clip), then cast
+to the network's ``common.dtype`` (float32 by default, or float64: the parameters, states
+and arithmetic are in it; genomes are float64 either way); actions are float64, finite and in
 ``[-1, 1]`` (a NaN that an absurd genome might still produce is replaced by 0). Row
 ``(p, e)`` of the result depends only on genome ``p``, its own state row and observation
 row, bit for bit, whatever ``P`` and ``E`` (see layers.py).

@@ -1,6 +1,9 @@
 """lowg-bench reports its figures as one JSON line (the numbers are for humans, not asserted)."""
 import json
 
+import numpy as np
+import pytest
+
 from lowg_rover_sim.bench import main
 
 
@@ -22,3 +25,41 @@ def test_bench_refuses_bad_arguments_in_one_line(capsys):
     assert main(['--envs', '0']) == 2
     err = capsys.readouterr().err.strip()
     assert 'error' in err and len(err.splitlines()) == 1
+
+
+def test_bench_times_the_controller_driving_the_batch(capsys):
+    assert main(['--task', 'moon', '--envs', '200', '--steps', '3', '--rounds', '1',
+                 '--controller', 'snn', '--json', '--no-compare']) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert result['controller'] == 'snn' and result['controller_dtype'] == 'float32'
+    for key in ('controller_step_s', 'physics_control_step_s', 'controller_step_hot_s',
+                'one_thread_physics_control_step_s', 'open_loop_physics_control_step_s'):
+        assert result[key] > 0, key
+    assert result['controller_to_physics'] == round(
+        result['controller_step_s'] / result['physics_control_step_s'], 4)
+    assert result['controller_to_physics_rounds'] == [result['controller_to_physics']]
+    assert main(['--task', 'moon', '--envs', '100', '--steps', '2', '--rounds', '1',
+                 '--controller', 'snn', '--controller-dtype', 'float64', '--json',
+                 '--no-compare']) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert result['controller_dtype'] == 'float64'
+
+
+def test_closed_loop_round_gives_both_envs_the_same_episodes():
+    """The one-thread env takes the threaded env's actions and so runs the same episodes
+    (the physics is bit-identical across thread counts): its step is the same physics."""
+    from lowg_rover_sim import make_vec
+    from lowg_snn_controller import make_policy
+    from lowg_snn_controller.bench import closed_loop_round
+
+    multi = make_vec('moon', 20, num_threads=2, autoreset=True)
+    single = make_vec('moon', 20, num_threads=1, autoreset=True)
+    policy = make_policy('snn', multi.task.obs_dim, multi.task.act_dim)
+    timing = closed_loop_round(multi, single, policy, steps=5, seed=3, individuals=10)
+    assert timing.policy_step_s > 0 and timing.physics_step_s > 0
+    action = np.zeros((20, multi.task.act_dim))
+    np.testing.assert_array_equal(multi.step(action)[0], single.step(action)[0])
+    with pytest.raises(ValueError, match='do not split into 3 individuals'):
+        closed_loop_round(multi, single, policy, steps=2, individuals=3)
+    multi.close()
+    single.close()

@@ -241,8 +241,8 @@ def test_description_round_trip(arch):
 
 
 @pytest.mark.parametrize('arch', ARCHS)
-def test_dtype_float64_by_default_float32_on_request_and_for_older_genome_files(arch):
-    """common.dtype: the networks compute in float64 unless asked for float32; a
+def test_dtype_float32_by_default_float64_on_request_and_for_older_genome_files(arch):
+    """common.dtype: the networks compute in float32 unless asked for float64; a
     description written before the option existed (no common.dtype) rebuilds the float64
     network it was evolved with. Actions are float64 either way."""
     rng = np.random.default_rng(6)
@@ -258,7 +258,7 @@ def test_dtype_float64_by_default_float32_on_request_and_for_older_genome_files(
         action, _ = policy.step(params, state, observations[0])
         assert action.dtype == np.float64
         by_dtype[dtype] = run(policy, genomes, observations)
-    assert make_policy(arch, 7, 3).network.dtype == np.float64
+    assert make_policy(arch, 7, 3).network.dtype == np.float32
     assert not np.array_equal(by_dtype['float32'], by_dtype['float64'])
     if arch != 'snn':  # a spike that fires in one precision only changes an SNN's course
         np.testing.assert_allclose(by_dtype['float32'], by_dtype['float64'], atol=1e-3)
