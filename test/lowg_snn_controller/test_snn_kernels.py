@@ -136,3 +136,27 @@ def test_observation_sanitising_pass_is_numpy(dtype):
     assert got.dtype == np.dtype(dtype)
     np.testing.assert_array_equal(got, want)
     np.testing.assert_array_equal(np.signbit(got), np.signbit(want))
+
+
+@pytest.mark.parametrize('dtype', DTYPES)
+def test_a_neuron_at_exactly_its_threshold_spikes_in_both_paths(dtype, monkeypatch):
+    """Thesis 2.3: a spike when m >= t. With L1's weights zero its current is exactly 0, so
+    a memory equal to the threshold meets it exactly."""
+    pol = make_policy('snn', 6, 2, {'common': {'dtype': dtype}})
+    genomes = pol.init_genomes(np.random.default_rng(15), 2)
+    genomes[:, pol.layout['l1.weight']] = 0.0
+    obs = np.random.default_rng(16).normal(size=(2, 8, 6))
+    results = []
+    for compiled in (False, True):
+        if not compiled:
+            numpy_only(monkeypatch)
+        state = pol.initial_state(2, 8)
+        state['l1.m'][...] = state['l1.t'][...] = 0.75
+        action, new_state = pol.step(pol.unpack(genomes), state, obs)
+        results.append((action, new_state))
+        monkeypatch.undo()
+    for (want_action, want), (got_action, got) in zip(results, results[1:]):
+        np.testing.assert_array_equal(got_action, want_action)
+        for name in want:
+            np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+    assert np.all(results[1][1]['l1.m'] == 0.0)  # every L1 neuron fired and was reset
