@@ -67,9 +67,10 @@ def run(policy, genomes, observations, with_state=False):
     return (np.stack(actions), state) if with_state else np.stack(actions)
 
 
+@pytest.mark.parametrize('dtype', ('float32', 'float64'))
 @pytest.mark.parametrize('arch', ARCHS)
-def test_batch_invariance_bit_identical(arch):
-    policy = make_policy(arch, 35, 13)
+def test_batch_invariance_bit_identical(arch, dtype):
+    policy = make_policy(arch, 35, 13, {'common': {'dtype': dtype}})
     rng = np.random.default_rng(42)
     steps, P, E = 50, 100, 15
     genomes = policy.init_genomes(rng, P)
@@ -102,18 +103,19 @@ def test_batch_invariance_large_population(arch):
     assert np.array_equal(wide[:, :, 5], batch[:, 731])
 
 
+@pytest.mark.parametrize('dtype', (np.float32, np.float64))
 @pytest.mark.parametrize('fan_in, fan_out', [(70, 35), (35, 35), (118, 70), (83, 13), (9, 1)])
-def test_linear_rows_do_not_depend_on_batch(fan_in, fan_out):
+def test_linear_rows_do_not_depend_on_batch(fan_in, fan_out, dtype):
     """The BLAS call shape is fixed, so a row gets the same bits in any batch (layers.py)."""
     rng = np.random.default_rng(fan_in)
-    weight = rng.normal(size=(3, fan_in, fan_out))
-    x = rng.normal(size=(3, 4 * GEMM_BLOCK_ROWS, fan_in))
+    weight = rng.normal(size=(3, fan_in, fan_out)).astype(dtype)
+    x = rng.normal(size=(3, 4 * GEMM_BLOCK_ROWS, fan_in)).astype(dtype)
     full = linear(x, weight)
     for rows in range(1, 4 * GEMM_BLOCK_ROWS + 1):
-        padded = np.zeros((3, padded_rows(rows), fan_in))
+        padded = np.zeros((3, padded_rows(rows), fan_in), dtype)
         padded[:, :rows] = x[:, -rows:]
         assert np.array_equal(linear(padded, weight)[:, :rows], full[:, -rows:]), rows
-    one = np.zeros((1, GEMM_BLOCK_ROWS, fan_in))
+    one = np.zeros((1, GEMM_BLOCK_ROWS, fan_in), dtype)
     one[0, 0] = x[2, 5]
     assert np.array_equal(linear(one, weight[2:3])[0, 0], full[2, 5])
 
