@@ -85,6 +85,12 @@ def bench_round(multi, single, controls: np.ndarray, seed: int) -> Round:
                  wall / steps)
 
 
+def median_round(rounds: list, figures: list[float]):
+    """The round whose figure is the median of ``figures`` (one per round; the upper of
+    the two middle ones for an even count)."""
+    return rounds[int(np.argsort(figures)[len(figures) // 2])]
+
+
 def make_envs(task: str, envs: int, threads: int, steps: int, seed: int):
     """Return (threaded env, one-thread env, controls (steps, envs, act))."""
     multi = make_vec(task, envs, seed=seed, num_threads=threads, autoreset=True)
@@ -107,7 +113,7 @@ def controller_figures(arch: str, multi, single, args, open_loop_step_s: float) 
     rounds = [closed_loop_round(multi, single, policy, args.steps, args.seed, individuals)
               for _ in range(args.rounds)]
     shares = [r.policy_to_physics for r in rounds]
-    median = rounds[int(np.argsort(shares)[len(shares) // 2])]
+    median = median_round(rounds, shares)
     timer = PolicyStepTimer(policy, individuals, padded_rows(args.envs // individuals),
                             args.seed)
     hot_s = float(np.median([timer() for _ in range(50)]))
@@ -157,7 +163,7 @@ def main(argv=None) -> int:
     rounds = [bench_round(multi, single, controls, args.seed) for _ in range(args.rounds)]
     ratios = [r.env_steps_per_s * fs / (args.threads * r.single_mj_steps_per_s)
               for r in rounds]
-    median = rounds[int(np.argsort(ratios)[len(ratios) // 2])]
+    median = median_round(rounds, ratios)
     rate, share, mj_rate = median.env_steps_per_s, median.physics_share, \
         median.single_mj_steps_per_s
     limit = args.threads * mj_rate / fs

@@ -7,6 +7,7 @@ so the same bits. Imported on first use (``layers.dense_kernels()``), so that th
 imports without numba; module level, so that numba's on-disk cache finds them.
 """
 import numba
+import numpy as np
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
@@ -40,23 +41,38 @@ def sanitize(obs, clip, out):
         out[i] = 0.0 if v != v else min(max(v, -clip), clip)
 
 
+@numba.njit(cache=True, nogil=True, boundscheck=False, inline='always')
+def list_spikes(spikes, offset, fired, count):
+    """Append ``offset + k`` to ``fired[count:]`` for every k where ``spikes[k]``; returns the
+    new count (the index is written everywhere and kept only where the input spiked: no
+    branch)."""
+    for k in range(spikes.shape[0]):
+        fired[count] = offset + k
+        count += spikes[k]
+    return count
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False, inline='always')
+def spike_current(weight, fired, count, total):
+    """``total = sum of weight[fired[i]] for i < count``, rows added in list order."""
+    for j in range(total.shape[0]):
+        total[j] = 0.0
+    for i in range(count):
+        row = weight[fired[i]]
+        for j in range(total.shape[0]):
+            total[j] += row[j]
+
+
 @numba.njit(cache=True, nogil=True, boundscheck=False)
 def spike_sum(sa, sb, sc, weight, out):
     """``out = concat(sa, sb, sc) @ weight`` for bool spikes ``(P, E, K_i)``: the weight rows
     of the inputs that spiked, added in input order (see :func:`.layers.spike_linear`)."""
     population, episodes, ka = sa.shape
-    kb, kc, n = sb.shape[2], sc.shape[2], weight.shape[2]
+    kb = sb.shape[2]
+    fired = np.empty(ka + kb + sc.shape[2] + 1, dtype=np.int64)
     for p in range(population):
         for e in range(episodes):
-            for j in range(n):
-                out[p, e, j] = 0.0
-            for k in range(ka + kb + kc):
-                if k < ka:
-                    spike = sa[p, e, k]
-                elif k < ka + kb:
-                    spike = sb[p, e, k - ka]
-                else:
-                    spike = sc[p, e, k - ka - kb]
-                if spike:
-                    for j in range(n):
-                        out[p, e, j] += weight[p, k, j]
+            count = list_spikes(sa[p, e], 0, fired, 0)
+            count = list_spikes(sb[p, e], ka, fired, count)
+            count = list_spikes(sc[p, e], ka + kb, fired, count)
+            spike_current(weight[p], fired, count, out[p, e])

@@ -176,7 +176,7 @@ class BerlandNeuron(NeuronModel):
         inputs = [np.ascontiguousarray(x, dtype=bool) for x in spikes]
         inputs += [np.zeros(shape[:2] + (0,), dtype=bool)] * (3 - len(inputs))
         berland_kernels().layer(*inputs, np.ascontiguousarray(weight, dtype=m.dtype), m, t,
-                                a, b, c, constant(2.0, m.dtype), new_m, new_t, fired,
+                                a, b, c, constant(0.5, m.dtype), new_m, new_t, fired,
                                 scratch('berland.current', shape[2:], m.dtype))
         return {'m': new_m, 't': new_t}, fired
 
@@ -216,7 +216,7 @@ def berland_step_fused(m, t, current, a, b, c):
                               for x in (m, t, current, a, b, c))
     new_m, new_t = np.empty(current.shape, dtype), np.empty(current.shape, dtype)
     spikes = np.empty(current.shape, dtype=bool)
-    berland_kernels().neurons(m, t, current, a, b, c, constant(2.0, dtype), new_m, new_t, spikes)
+    berland_kernels().neurons(m, t, current, a, b, c, constant(0.5, dtype), new_m, new_t, spikes)
     return new_m, new_t, spikes
 
 

@@ -19,24 +19,19 @@ numba; module level, so that numba's on-disk cache finds it in the next process.
 import numba
 import numpy as np
 
+from .berland_kernels import update
+from .dense_kernels import list_spikes, spike_current
+
 
 @numba.njit(cache=True, nogil=True, boundscheck=False, inline='always')
 def _neurons(m, t, current, a, b, c, half, row_m, row_t, spikes):
-    """One row of Berland neurons (thesis 2.3), 1-D arrays of one length: the operations
-    of ``berland_kernels.update``, into the scratch rows ``row_m``, ``row_t`` and the bool
-    ``spikes``. ``x * half`` is ``x / 2`` bit for bit (a power of two scales exactly), and a
-    product vectorises where a division would not. The new memory and threshold go to
-    scratch rows, never to the state arrays themselves: the loop vectorises only when its
-    outputs cannot overlap its inputs, and the caller may update the state in place."""
-    zero = half - half  # 0 in the arrays' dtype: a literal 0.0 would make it float64
+    """One row of Berland neurons (thesis 2.3, ``berland_kernels.update``), 1-D arrays of
+    one length, into the scratch rows ``row_m``, ``row_t`` and the bool ``spikes``. The
+    new memory and threshold go to scratch rows, never to the state arrays themselves:
+    the loop vectorises only when its outputs cannot overlap its inputs, and the caller
+    may update the state in place."""
     for j in range(m.shape[0]):
-        feed = m[j] + current[j]
-        spike = feed >= t[j]
-        memory = a[j] * feed
-        threshold = t[j] + b[j] * (feed if spike else memory)
-        row_m[j] = zero if spike else memory
-        row_t[j] = threshold + (c[j] - threshold) * b[j] * half
-        spikes[j] = spike
+        row_m[j], row_t[j], spikes[j] = update(m[j], t[j], current[j], a[j], b[j], c[j], half)
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False, inline='always')
@@ -44,28 +39,6 @@ def _store(row_m, row_t, m, t):
     for j in range(m.shape[0]):
         m[j] = row_m[j]
         t[j] = row_t[j]
-
-
-@numba.njit(cache=True, nogil=True, boundscheck=False, inline='always')
-def _list_spikes(spikes, offset, fired, count):
-    """Append ``offset + k`` to ``fired[count:]`` for every k where ``spikes[k]``; returns the
-    new count (the index is written everywhere and kept only where the input spiked: no
-    branch)."""
-    for k in range(spikes.shape[0]):
-        fired[count] = offset + k
-        count += spikes[k]
-    return count
-
-
-@numba.njit(cache=True, nogil=True, boundscheck=False, inline='always')
-def _spike_current(weight, fired, count, total):
-    """``total = sum of weight[fired[i]] for i < count``, rows added in list order."""
-    for j in range(total.shape[0]):
-        total[j] = 0.0
-    for i in range(count):
-        row = weight[fired[i]]
-        for j in range(total.shape[0]):
-            total[j] += row[j]
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
@@ -109,16 +82,16 @@ def spiking_step(current, state, params, weights, previous, train, cursor, count
             _neurons(m1[p, e], t1[p, e], current[p, e], a1[p, 0], b1[p, 0], c1[p, 0],
                      half[0], row_m[:n], row_t[:n], spikes1)
             # L2: this step's L1 spikes | its own last spikes | L3's last spikes
-            fired_count = _list_spikes(spikes1, 0, fired, 0)
-            fired_count = _list_spikes(spikes2[p, e], n, fired, fired_count)
-            fired_count = _list_spikes(spikes3[p, e], n + c, fired, fired_count)
-            _spike_current(w2[p], fired, fired_count, total2)
+            fired_count = list_spikes(spikes1, 0, fired, 0)
+            fired_count = list_spikes(spikes2[p, e], n, fired, fired_count)
+            fired_count = list_spikes(spikes3[p, e], n + c, fired, fired_count)
+            spike_current(w2[p], fired, fired_count, total2)
             _neurons(m2[p, e], t2[p, e], total2, a2[p, 0], b2[p, 0], c2[p, 0], half[0],
                      row_m[n:n + c], row_t[n:n + c], row2)
             # L3: this step's L2 spikes | its own last spikes
-            fired_count = _list_spikes(row2, 0, fired, 0)
-            fired_count = _list_spikes(spikes3[p, e], c, fired, fired_count)
-            _spike_current(w3[p], fired, fired_count, total3)
+            fired_count = list_spikes(row2, 0, fired, 0)
+            fired_count = list_spikes(spikes3[p, e], c, fired, fired_count)
+            spike_current(w3[p], fired, fired_count, total3)
             _neurons(m3[p, e], t3[p, e], total3, a3[p, 0], b3[p, 0], c3[p, 0], half[0],
                      row_m[n + c:], row_t[n + c:], row3)
             _store(row_m[:n], row_t[:n], new_m1[p, e], new_t1[p, e])
