@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lowg_rover_sim import make_vec
-from lowg_snn_controller.layers import padded_rows
+from lowg_snn_controller.policy import RowController
 
 
 @dataclass(frozen=True)
@@ -153,25 +153,15 @@ class _Group:
             raise ValueError(f'the controller is built for obs {policy.obs_dim} / action '
                              f'{policy.act_dim}, task {evaluator.task_name!r} has '
                              f'{env.task.obs_dim} / {env.task.act_dim}')
-        self.policy, self.P, self.E = policy, P, E
         self.obs, _ = env.reset(seed=np.tile(seeds, P).tolist())
-        self.params = policy.unpack(genomes)
-        # The controllers compute in blocks of GEMM_BLOCK_ROWS episodes (batch-invariant
-        # BLAS); keeping the episode axis padded here spares them re-padding every step.
-        # Rows are independent, so the padding rows change nothing in the real ones.
-        rows = padded_rows(E)
-        self.state = policy.initial_state(P, rows)
-        self.policy_obs = np.zeros((P, rows, env.task.obs_dim))
+        self.controller = RowController(policy, genomes, E)
         self.returns = np.zeros(P * E)
         self.lengths = np.zeros(P * E, dtype=np.int64)
         self.failures = np.zeros(P * E, dtype=bool)
 
     def act(self) -> np.ndarray:
         """The controllers' actions for the current observations, (P * E, act_dim)."""
-        self.policy_obs[:, :self.E] = self.obs.reshape(self.P, self.E, -1)
-        action, self.state = self.policy.step(self.params, self.state, self.policy_obs,
-                                              reuse_state=True)
-        return action[:, :self.E].reshape(self.P * self.E, -1)
+        return self.controller.act(self.obs)
 
     def record(self, step_result) -> None:
         self.obs, reward, _, _, info = step_result

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from .layers import padded_rows
+from .policy import RowController
 
 
 class PolicyStepTimer:
@@ -74,19 +74,15 @@ def closed_loop_round(multi, single, policy, steps: int, seed: int = 0,
     n = multi.num_envs
     if n % individuals:
         raise ValueError(f'{n} environments do not split into {individuals} individuals')
-    episodes = n // individuals
-    rows = padded_rows(episodes)
-    params = policy.unpack(policy.init_genomes(np.random.default_rng(seed), individuals))
-    state = policy.initial_state(individuals, rows)
-    policy_obs = np.zeros((individuals, rows, policy.obs_dim))
+    controller = RowController(
+        policy, policy.init_genomes(np.random.default_rng(seed), individuals),
+        n // individuals)
     obs, _ = multi.reset(seed=seed)
     single.reset(seed=seed)
     times = np.empty((steps, 3))
     for k in range(steps):
-        policy_obs[:, :episodes] = obs.reshape(individuals, episodes, -1)
         t0 = time.perf_counter()
-        action, state = policy.step(params, state, policy_obs, reuse_state=True)
-        action = action[:, :episodes].reshape(n, -1)
+        action = controller.act(obs)
         t1 = time.perf_counter()
         obs = multi.step(action)[0]
         t2 = time.perf_counter()

@@ -202,6 +202,30 @@ class Policy:
         return reset
 
 
+class RowController:
+    """``P`` genomes driving ``P * E`` rows of a vector env, individual-major (row ``p * E +
+    e`` is individual ``p`` on its episode ``e``), as the evaluator and ``lowg-bench`` lay
+    them out. The controllers compute in blocks of ``GEMM_BLOCK_ROWS`` episodes
+    (batch-invariant BLAS): the episode axis is kept padded here, which spares the policy
+    re-padding every step, and the state is updated in place (``reuse_state``). Rows are
+    independent, so the padding rows change nothing in the real ones."""
+
+    def __init__(self, policy: Policy, genomes: np.ndarray, episodes: int):
+        self.policy, self.episodes = policy, int(episodes)
+        self.params = policy.unpack(genomes)
+        rows = padded_rows(self.episodes)
+        self.state = policy.initial_state(self.params.population, rows)
+        self._obs = np.zeros((self.params.population, rows, policy.obs_dim))
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """``obs (P * E, obs_dim)`` -> actions ``(P * E, act_dim)``; the state moves on."""
+        population, episodes = self.params.population, self.episodes
+        self._obs[:, :episodes] = obs.reshape(population, episodes, -1)
+        action, self.state = self.policy.step(self.params, self.state, self._obs,
+                                              reuse_state=True)
+        return action[:, :episodes].reshape(population * episodes, -1)
+
+
 def make_policy(arch: str, obs_dim: int, act_dim: int, config: Mapping | None = None) -> Policy:
     """Build a policy; ``config`` overrides controllers.yaml (same nested layout as the file).
 
