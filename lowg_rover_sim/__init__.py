@@ -1,21 +1,40 @@
 """lowg_rover_sim: the rover in MuJoCo, its low-gravity worlds and the benchmark tasks.
 
-ROS-free core: ``make_vec`` (a batched ``gymnasium.vector.VectorEnv``), the tasks and
-the model; the ROS 2 adapter is ``sim_node``.
+Layers (each imports only those above it in this list):
+
+- ``spec``: the rover's joint order, effort limits, observation layout, topic and frame
+  names; no mujoco, no gymnasium (what a controller on a real rover needs);
+- the sim core: ``rover_model``, ``tasks``, ``physics``, ``vec_env`` (``make_vec``, a
+  batched ``gymnasium.vector.VectorEnv``), ``gym_env`` (each rover task a registered
+  ``gymnasium.Env``);
+- the ROS 2 adapter: ``sim_node``.
+
+Importing this package imports neither mujoco nor gymnasium: the names below load their
+module on first use, and ``lowg_rover_sim.gym_env`` registers the Gymnasium ids
+(``lowg/Rover-Moon-v0``, ...) when it is imported (``gym.make('lowg_rover_sim.gym_env:
+lowg/Rover-Moon-v0')`` does it for you).
 """
-from lowg_rover_sim.gym_env import env_id, register_envs, RoverEnv
-from lowg_rover_sim.tasks import (
-                                  BENCHMARK_TASKS,
-                                  make_task,
-                                  ROVER_TASKS,
-                                  TASKS,
-                                  UnknownTaskError,
-                                  VARIANT_TASKS,
-)
-from lowg_rover_sim.vec_env import BatchedMujocoVecEnv, make_vec
+import importlib
 
-register_envs()
+_LAZY = {
+    'BatchedMujocoVecEnv': 'vec_env', 'make_vec': 'vec_env',
+    'BENCHMARK_TASKS': 'tasks', 'make_task': 'tasks', 'TASKS': 'tasks',
+    'UnknownTaskError': 'tasks',
+    'ROVER_TASKS': 'spec', 'VARIANT_TASKS': 'spec',
+    'env_id': 'gym_env', 'register_envs': 'gym_env', 'RoverEnv': 'gym_env',
+}
 
-__all__ = ['BatchedMujocoVecEnv', 'BENCHMARK_TASKS', 'env_id', 'make_task', 'make_vec',
-           'register_envs', 'ROVER_TASKS', 'RoverEnv', 'TASKS', 'UnknownTaskError',
-           'VARIANT_TASKS']
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    value = getattr(importlib.import_module(f'{__name__}.{module}'), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

@@ -6,7 +6,7 @@ bit-identical to the same episode inside any batch.
 import gymnasium as gym
 import numpy as np
 
-from lowg_rover_sim.tasks import ROVER_TASKS, VARIANT_TASKS
+from lowg_rover_sim.spec import ROVER_TASKS, VARIANT_TASKS
 from lowg_rover_sim.vec_env import make_vec
 
 
@@ -56,3 +56,6 @@ def register_envs() -> None:
         if env_id(task) not in gym.registry:
             gym.register(env_id(task), entry_point='lowg_rover_sim.gym_env:RoverEnv',
                          kwargs={'task': task}, max_episode_steps=None)
+
+
+register_envs()

@@ -20,17 +20,17 @@ import numpy as np
 
 from lowg_rover_sim.config import SimConfig
 from lowg_rover_sim.resources import resource_path
+from lowg_rover_sim.spec import (  # noqa: F401 - re-exported: the model's names
+    ACTUATED_JOINTS,
+    BODY_LINK,
+    LEG_JOINT_KINDS,
+    LEG_JOINTS,
+    LEGS,
+    LIMB_LINKS,
+    WHEEL_JOINT,
+    WHEEL_LINK,
+)
 
-LEGS = ('front_left', 'front_right', 'rear_left', 'rear_right')
-LEG_JOINT_KINDS = ('shoulder_yaw', 'shoulder_pitch', 'elbow')
-LEG_JOINTS = tuple(f'{leg}_{kind}' for leg in LEGS for kind in LEG_JOINT_KINDS)
-WHEEL_JOINT = 'wheel_joint'
-ACTUATED_JOINTS = LEG_JOINTS + (WHEEL_JOINT,)
-"""The declared joint order: one effort per entry, on /effort_controller/commands too."""
-
-LIMB_LINKS = tuple(f'{leg}_{part}' for leg in LEGS for part in ('arm', 'forearm'))
-BODY_LINK = 'base_link'
-WHEEL_LINK = 'wheel'
 SITE_MARGIN_M = 0.03
 
 

@@ -14,10 +14,9 @@ import numpy as np
 
 from lowg_rover_sim.config import load_sim_config, load_worlds, SimConfig, WorldConfig
 from lowg_rover_sim.rover_model import build_rover_model, rover_index
+from lowg_rover_sim.spec import ROVER_TASKS, VARIANT_TASKS
 
-ROVER_TASKS = ('mars', 'moon', 'ceres', 'earth')
 BENCHMARK_TASKS = ('swimmer', 'halfcheetah', 'ant')
-VARIANT_TASKS = ('ceres_low_movement_cost',)
 TASKS = ROVER_TASKS + BENCHMARK_TASKS + VARIANT_TASKS
 
 

@@ -10,9 +10,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lowg_rover_sim.rover_model import ACTUATED_JOINTS
-
-NUM_LEG_JOINTS = 12
+from lowg_rover_sim.spec import (
+    ACTUATED_JOINTS,
+    NUM_LEG_JOINTS,
+    observation_from_readings,
+    wxyz_to_xyzw,
+    xyzw_to_wxyz,
+)
 
 
 @dataclass(frozen=True)
@@ -31,14 +35,6 @@ class Telemetry:
     body_orientation_xyzw: np.ndarray  # (4,)
     body_linear_velocity: np.ndarray   # (3,) m/s, body frame (Odometry twist convention)
     body_angular_velocity: np.ndarray  # (3,) rad/s, body frame
-
-
-def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
-    return np.asarray(q)[..., [1, 2, 3, 0]]
-
-
-def xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
-    return np.asarray(q)[..., [3, 0, 1, 2]]
 
 
 def _rotate_to_body(quat_wxyz: np.ndarray, v_world: np.ndarray) -> np.ndarray:
@@ -73,19 +69,7 @@ def telemetry_from_env(env, index: int = 0, efforts: np.ndarray | None = None) -
     )
 
 
-def observation_from_telemetry(joint_position, joint_velocity, imu_orientation_xyzw,
-                               imu_angular_velocity, imu_linear_acceleration) -> np.ndarray:
-    """The (35,) rover observation from JointState (ACTUATED_JOINTS order) and Imu fields.
-
-    A pure reordering of the float64 values: bit-identical to ``RoverTask.observe``.
-    """
-    return np.concatenate([
-        np.asarray(joint_position, np.float64)[:NUM_LEG_JOINTS],
-        np.asarray(joint_velocity, np.float64),
-        xyzw_to_wxyz(np.asarray(imu_orientation_xyzw, np.float64)),
-        np.asarray(imu_angular_velocity, np.float64),
-        np.asarray(imu_linear_acceleration, np.float64),
-    ])
+observation_from_telemetry = observation_from_readings
 
 
 def qpos_from_telemetry(model, index, joint_position, body_position,
