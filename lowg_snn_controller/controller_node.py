@@ -212,7 +212,7 @@ def controller_node_class():
 
 def main(argv=None) -> int:
     from lowg_rover_sim.cli import cli_errors, ros_args_stripped
-    from lowg_rover_sim.sim_node import run_node
+    from lowg_rover_sim.node_runner import run_node
 
     @cli_errors
     def _main():
