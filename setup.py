@@ -10,7 +10,7 @@ from setuptools import find_packages, setup
 
 ROS_PACKAGES = ('lowg_rover_sim', 'lowg_snn_controller', 'lowg_evolution')
 EXECUTABLES = {
-    'lowg_evolution': ('evolve', 'evaluate'),
+    'lowg_evolution': ('evolve', 'evaluate', 'study'),
     'lowg_snn_controller': ('controller',),
     'lowg_rover_sim': ('sim', 'bench', 'record', 'render'),
 }
@@ -59,6 +59,7 @@ setup(
         'console_scripts': [
             'lowg-evolve = lowg_evolution.evolve_cli:main',
             'lowg-evaluate = lowg_evolution.evaluate_cli:main',
+            'lowg-study = lowg_evolution.study.cli:main',
             'lowg-controller = lowg_snn_controller.controller_node:main',
             'lowg-sim = lowg_rover_sim.sim_node:main',
             'lowg-bench = lowg_rover_sim.bench:main',
