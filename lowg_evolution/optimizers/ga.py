@@ -15,27 +15,41 @@ from .base import (
     order_best_first,
 )
 
-PARENT_SELECTIONS = ('rank', 'uniform')
+SELECTIONS = ('fitness', 'rank', 'uniform')
 
 
 @dataclasses.dataclass(frozen=True)
 class GAHyper:
-    """GA hyperparameters (thesis Table 2, chosen values in bold there).
+    """GA hyperparameters (thesis Table 2 and Appendix A.1).
 
     sigma: mutation scale, std of the Gaussian noise added to a parent (0.05).
     elites: individuals passed on unchanged, with their fitness (1, as in [39]).
-    parent_selection: 'rank' (rank-based fitness-proportional, chosen in 4.3 / A.1) or
-        'uniform' (the original paper [39]).
+    selection: how parents are sampled, with replacement (thesis 3.1.1, "Sample type"):
+        'fitness' (default): in proportion to fitness, smoothed (:func:`fitness_weights`);
+        the thesis' choice ("the fitness proportional was considered, albeit smoothed to
+        still allow for exploratory behaviour", 3.1.1; Table 2's "fitness proportional";
+        A.1: "little doubt about the effectiveness of sampling with probability
+        proportional to the individual fitness over a uniform sampling").
+        'rank': in proportion to rank (:func:`rank_weights`), the thesis' "ledger ranking",
+        "almost surely the worse way of weighting the parents" (A.1).
+        'uniform': every individual alike, as in the original paper [39].
+    selection_smoothing: the weight ``s`` of the uniform share mixed into the
+        fitness-proportional weights, in [0, 1] (0: purely proportional; 1: uniform). The
+        thesis smooths without giving its function or value; 0.1 is ours. Unused by 'rank'
+        and 'uniform'.
     """
 
     sigma: float = 0.05
     elites: int = 1
-    parent_selection: str = 'rank'
+    selection: str = 'fitness'
+    selection_smoothing: float = 0.1
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'sigma', check_real('ga: sigma', self.sigma, positive=True))
         object.__setattr__(self, 'elites', check_int('ga: elites', self.elites, 0))
-        check_choice('ga: parent_selection', self.parent_selection, PARENT_SELECTIONS)
+        check_choice('ga: selection', self.selection, SELECTIONS)
+        object.__setattr__(self, 'selection_smoothing', check_real(
+            'ga: selection_smoothing', self.selection_smoothing, low=0.0, high=1.0))
 
     def check(self, dim: int, population: int) -> None:
         if self.elites >= population:
@@ -43,8 +57,34 @@ class GAHyper:
                 f'ga: elites must be < population ({population}), got {self.elites}')
 
 
+def fitness_weights(fitness: np.ndarray, smoothing: float) -> np.ndarray:
+    """Smoothed fitness-proportional sampling weights (thesis 3.1.1), summing to 1.
+
+    The thesis' ``w_i = fitness(i) / sum_j fitness(j)`` needs positive fitness; the rover's
+    and the benchmarks' returns can be negative, so the fitness is first shifted by the
+    population's minimum, then mixed with the uniform distribution by ``s = smoothing``::
+
+        w_i = (1 - s) * (f_i - f_min) / sum_j (f_j - f_min) + s / N
+
+    ``f_min`` is the lowest finite fitness; NaN and -inf count as ``f_min`` (they rank last
+    and keep only the uniform share ``s / N``). With no spread (all equal, or none finite)
+    the proportional part is uniform. The shift is computed halved (``f/2 - f_min/2``), so
+    it cannot overflow; halving does not change the ratios.
+    """
+    n = fitness.shape[0]
+    finite = np.isfinite(fitness)
+    if not finite.any():
+        return np.full(n, 1.0 / n)
+    f_min = fitness[finite].min()
+    shifted = np.where(finite, 0.5 * fitness - 0.5 * f_min, 0.0)
+    total = shifted.sum()
+    proportional = shifted / total if total > 0 else np.full(n, 1.0 / n)
+    weights = (1.0 - smoothing) * proportional + smoothing / n
+    return weights / weights.sum()
+
+
 def rank_weights(fitness: np.ndarray) -> np.ndarray:
-    """Sampling weights ``w_i = rank_i / sum_j rank_j`` (thesis 3.1.1).
+    """Sampling weights ``w_i = rank_i / sum_j rank_j`` (thesis 3.1.1, "ledger ranking").
 
     Ranks run from 1 (worst) to N (best); NaN/-inf rank lowest; ties are broken by index
     (the earlier index gets the higher rank), so the weights are a deterministic function
@@ -67,8 +107,10 @@ class GA(Optimizer):
       only the new individuals are evaluated (thesis 4.4). An elite whose fitness is NaN is
       unknown and is evaluated again.
     * the other ``population - elites`` rows are mutants ``parent + sigma * N(0, I)`` of
-      parents drawn WITH replacement from the whole current population, either with
-      probability ``rank_i / sum(ranks)`` ('rank', best has rank N) or uniformly.
+      parents drawn WITH replacement from the whole current population: by default in
+      proportion to their shifted, smoothed fitness (``selection='fitness'``,
+      :func:`fitness_weights`), or with probability ``rank_i / sum(ranks)`` ('rank', best
+      has rank N), or uniformly ('uniform').
     * ``tell`` makes the new population the current one (generational replacement, no
       comparison with the old population: Algorithm 1).
 
@@ -95,7 +137,11 @@ class GA(Optimizer):
         h = self.hyper
         n_new = self.population - h.elites
         elite_idx = order_best_first(self._fitness)[:h.elites]
-        if h.parent_selection == 'rank':
+        if h.selection == 'fitness':
+            parents = self._rng.choice(self.population, size=n_new, replace=True,
+                                       p=fitness_weights(self._fitness,
+                                                         h.selection_smoothing))
+        elif h.selection == 'rank':
             parents = self._rng.choice(self.population, size=n_new, replace=True,
                                        p=rank_weights(self._fitness))
         else:
@@ -141,4 +187,4 @@ class GA(Optimizer):
         self._elite_idx = np.asarray(d['elite_idx'], dtype=np.int64).copy()
 
 
-__all__ = ['GA', 'GAHyper', 'rank_weights']
+__all__ = ['GA', 'GAHyper', 'SELECTIONS', 'fitness_weights', 'rank_weights']

@@ -10,7 +10,7 @@ from lowg_evolution.optimizers import (
     OptimizerConfigError,
     OPTIMIZERS,
 )
-from lowg_evolution.optimizers.ga import rank_weights
+from lowg_evolution.optimizers.ga import fitness_weights, rank_weights
 from lowg_evolution.optimizers.nes import centered_ranks, raw_fitness
 
 DIM = 10
@@ -71,7 +71,7 @@ def test_thesis_defaults_improve(name):
 
 def test_defaults_are_thesis_choices():
     assert make('ga', 2, 4, seed=0).hyper.__dict__ == {
-        'sigma': 0.05, 'elites': 1, 'parent_selection': 'rank'}
+        'sigma': 0.05, 'elites': 1, 'selection': 'fitness', 'selection_smoothing': 0.1}
     assert make('nes', 2, 4, seed=0).hyper.__dict__ == {
         'sigma': 0.05, 'learning_rate': 0.01, 'fitness_shaping': 'none'}
     assert make('de', 2, 11, seed=0).hyper.__dict__ == {
@@ -245,7 +245,7 @@ def test_rank_weights():
 def test_ga_parent_selection_statistics(selection, share):
     n = 2000
     init = np.arange(n, dtype=float)[:, None]
-    opt = make('ga', 1, n, seed=11, elites=0, sigma=1e-6, parent_selection=selection,
+    opt = make('ga', 1, n, seed=11, elites=0, sigma=1e-6, selection=selection,
                initial_population=init)
     opt.ask()
     opt.tell(np.arange(n, dtype=float))  # individual i has rank i + 1
@@ -494,7 +494,11 @@ BAD = [
     (('ga', 3, 10), {'elites': -1}, 'elites'),
     (('ga', 3, 10), {'elites': 10}, 'elites'),
     (('ga', 3, 10), {'elites': 1.0}, 'elites'),
-    (('ga', 3, 10), {'parent_selection': 'fitness'}, 'parent_selection'),
+    (('ga', 3, 10), {'selection': 'ledger'}, 'selection'),
+    (('ga', 3, 10), {'selection': 1}, 'selection'),
+    (('ga', 3, 10), {'parent_selection': 'rank'}, 'unknown hyperparameter.*parent_selection'),
+    (('ga', 3, 10), {'selection_smoothing': 1.5}, 'selection_smoothing'),
+    (('ga', 3, 10), {'selection_smoothing': float('nan')}, 'selection_smoothing'),
     (('ga', 3, 10), {'learning_rate': 0.1}, 'unknown hyperparameter.*learning_rate'),
     (('nes', 3, 10), {'learning_rate': 0}, 'learning_rate'),
     (('nes', 3, 10), {'learning_rate': -1}, 'learning_rate'),
@@ -527,3 +531,47 @@ def test_invalid_settings_are_refused(args, kwargs, message):
     with pytest.raises(OptimizerConfigError, match=message) as info:
         make(*args, **kwargs)
     assert '\n' not in str(info.value)
+
+
+def test_default_selection_follows_fitness_spread_rank_selection_only_order():
+    """Same seed, same ranks, different spreads (thesis 3.1.1, Table 2): rank selection
+    gives the same offspring, the default fitness-proportional selection does not."""
+    init = np.arange(8, dtype=float).reshape(8, 1)
+    close = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0])
+    spread = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 800.0])  # same ranks
+    offspring = {}
+    for selection in ('rank', None):
+        for name, fitness in (('close', close), ('spread', spread)):
+            hyper = {} if selection is None else {'selection': selection}
+            opt = make('ga', 1, 8, seed=21, initial_population=init, **hyper)
+            opt.ask()
+            opt.tell(fitness)
+            offspring[selection, name] = opt.ask()
+    assert np.array_equal(offspring['rank', 'close'], offspring['rank', 'spread'])
+    assert not np.array_equal(offspring[None, 'close'], offspring[None, 'spread'])
+    assert make('ga', 1, 8, seed=0).hyper.selection == 'fitness'
+
+
+def test_fitness_weights_shift_by_the_minimum_and_mix_with_uniform():
+    f = np.array([-10.0, np.nan, 10.0, 0.0, -np.inf])
+    w = fitness_weights(f, smoothing=0.2)
+    shifted = np.array([0.0, 0.0, 20.0, 10.0, 0.0])
+    assert np.allclose(w, 0.8 * shifted / 30.0 + 0.2 / 5)
+    assert w.sum() == pytest.approx(1.0)
+    assert np.allclose(fitness_weights(np.full(4, 3.0), 0.1), 0.25)       # no spread
+    assert np.allclose(fitness_weights(np.full(3, np.nan), 0.0), 1 / 3)    # none finite
+    huge = fitness_weights(np.array([-1e308, 1e308]), 0.0)                 # no overflow
+    assert np.allclose(huge, [0.0, 1.0])
+
+
+def test_ga_fitness_selection_statistics():
+    n, s = 2000, 0.1
+    init = np.arange(n, dtype=float)[:, None]
+    opt = make('ga', 1, n, seed=11, elites=0, sigma=1e-6, selection_smoothing=s,
+               initial_population=init)
+    opt.ask()
+    opt.tell(np.arange(n, dtype=float) - 500.0)  # negative fitness too
+    parents = np.rint(opt.ask()[:, 0]).astype(int)
+    # w_i = (1 - s) i / sum(i) + s / n: mean parent (1 - s)(2n - 1)/3 + s (n - 1)/2
+    expected = (1 - s) * (2 * n - 1) / 3 + s * (n - 1) / 2
+    assert np.mean(parents) == pytest.approx(expected, rel=0.03)
