@@ -48,28 +48,30 @@ class BatchEvaluator:
     ``reset_noise_scale``: None = the task's default. ``pipelined``: overlap the
     controllers of one half of the individuals with the physics of the other (see
     :meth:`evaluate`; False: one batch, stepped then computed in turn).
+    ``env_factory``: builds each vector env, called as ``make_vec`` is (default
+    ``make_vec``; a benchmark passes one that wraps the envs it makes to time them).
     """
 
     def __init__(self, task: str, policy, *, threads: int | None = None,
                  reset_noise_scale: float | None = None, steps: int | None = None,
-                 pipelined: bool = True):
+                 pipelined: bool = True, env_factory=make_vec):
         self.task_name = task
         self.policy = policy
         self.threads = threads
         self.reset_noise_scale = reset_noise_scale
         self.steps = steps
         self.pipelined = pipelined
+        self.env_factory = env_factory
         self._envs = {}
         self._pool = None
-        self._closed_physics_s = 0.0
 
     def _env(self, n: int, slot: int = 0):
         """The cached vector env of ``n`` environments; ``slot`` tells apart the two of one
         size that a pipelined evaluation steps at the same time."""
         if (n, slot) not in self._envs:
-            self._envs[n, slot] = make_vec(self.task_name, n, num_threads=self.threads,
-                                           reset_noise_scale=self.reset_noise_scale,
-                                           autoreset=False)
+            self._envs[n, slot] = self.env_factory(self.task_name, n, num_threads=self.threads,
+                                                   reset_noise_scale=self.reset_noise_scale,
+                                                   autoreset=False)
         return self._envs[n, slot]
 
     def evaluate(self, genomes: np.ndarray, seeds) -> EpisodeResults:
@@ -120,21 +122,10 @@ class BatchEvaluator:
             self._pool = ThreadPoolExecutor(1, thread_name_prefix='lowg-eval')
         return self._pool
 
-    @property
-    def physics_seconds(self) -> float:
-        """Wall seconds spent inside the physics calls so far (all batch sizes)."""
-        return self._closed_physics_s + sum(e.physics_seconds for e in self._envs.values())
-
-    @property
-    def mj_steps(self) -> int:
-        """``mj_step`` calls made so far by the open environments."""
-        return sum(e.mj_steps for e in self._envs.values())
-
     def close(self):
         if self._pool is not None:
             self._pool.shutdown(wait=True)
             self._pool = None
-        self._closed_physics_s = self.physics_seconds
         for env in self._envs.values():
             env.close()
         self._envs.clear()
