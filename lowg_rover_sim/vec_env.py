@@ -83,18 +83,19 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
                                                               num_envs)
         self._buf = StepBuffers.allocate(self.model, self.num_envs, task.needs_cfrc_ext)
         backend = BatchPhysics if isinstance(task, RoverTask) else ThreadedPhysics
-        self._physics = backend(task, self.num_envs, self.num_threads)
-        self._physics.bind(self._buf)
+        self.physics = backend(task, self.num_envs, self.num_threads)
+        """The backend that steps the batch (:mod:`lowg_rover_sim.physics`): one
+        ``step(efforts, rows, buffers) -> seconds`` call per control step, ``efforts`` the
+        C-ordered (len(rows), nu) rows of the environments that step (``rows`` None: all of
+        them), the seconds being the backend's own physics time. The env counts nothing;
+        a measurement may put a wrapper here that forwards every call and counts."""
+        self.physics.bind(self._buf)
         self._seed = seed
         self._rngs = [None] * self.num_envs
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._done = np.ones(self.num_envs, dtype=bool)
         self._pending_reset = np.zeros(self.num_envs, dtype=bool)
         self._step_time_s = float(self.model.opt.timestep) * task.frame_skip
-        self.mj_steps = 0
-        self.physics_seconds = 0.0
-        """``mj_step`` calls made, and wall seconds spent in the physics calls (with one
-        thread on the Python-thread path, only inside the ``mj_step`` calls)."""
 
     # -- physics -------------------------------------------------------------------------
     def _run_physics(self, mask: np.ndarray, efforts: np.ndarray) -> None:
@@ -103,15 +104,14 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
             return
         everyone = bool(mask.all())
         rows = None if everyone else np.flatnonzero(mask)
-        self.mj_steps += int(mask.sum()) * self.task.frame_skip
         # C order: the compiled loop hands MuJoCo each row's address
         efforts = np.ascontiguousarray(efforts if everyone else efforts[rows])
-        self.physics_seconds += self._physics.step(efforts, rows, self._buf)
+        self.physics.step(efforts, rows, self._buf)
 
     def _start_from(self, i: int, qpos: np.ndarray, qvel: np.ndarray) -> None:
         """Start a new episode of environment ``i`` in state (qpos, qvel), as Gymnasium's
         ``set_state`` does (reset, set, ``mj_forward``)."""
-        self._physics.start(i, qpos, qvel, self._buf)
+        self.physics.start(i, qpos, qvel, self._buf)
         self._steps[i] = 0
         self._done[i] = False
         self._pending_reset[i] = False
@@ -232,12 +232,12 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
     def data(self, index: int) -> mujoco.MjData:
         """A fresh MjData holding environment ``index``'s current state, forward-computed
         (for rendering, bags and the ROS node)."""
-        return self._physics.data(index)
+        return self.physics.data(index)
 
     def close_extras(self, **kwargs) -> None:
-        if self._physics is not None:
-            self._physics.close()
-            self._physics = None
+        if self.physics is not None:
+            self.physics.close()
+            self.physics = None
 
 
 def make_vec(task: str, num_envs: int, *, seed: int | None = None,

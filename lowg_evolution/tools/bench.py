@@ -23,14 +23,20 @@ The rover's single-thread rate is also reported beside Ant-v5's, measured in the
 (``--no-compare`` skips that). With ``--controller ARCH``, ``--rounds`` more rounds drive
 the threaded env with that controller, as an evaluation does (100 individuals, each on
 ``envs / 100`` of the environments; the policy acts, then the physics steps: see
-``lowg_snn_controller.bench.closed_loop_round``), and ``controller_to_physics`` is the
-median policy step against the median physics control step of the batch it drives (the
-median round; ``controller_to_physics_rounds`` lists all). The physics cost depends on
+:func:`lowg_evolution.tools.policy_timing.closed_loop_round`), and
+``controller_to_physics`` is the median policy step against the median physics control
+step of the batch it drives (the median round; ``controller_to_physics_rounds`` lists
+all). The physics cost depends on
 the gait, so the open-loop rounds' physics step is reported beside it
 (``controller_to_open_loop_physics``). The policy runs on one thread:
 ``controller_to_one_thread_physics`` sets it against the same physics on the one-thread
 env (core time against core time). ``controller_step_hot_s`` is the policy step timed
 alone, 50 in a row, caches warm. The last line is one JSON object (``--json``).
+
+Everything is measured through public APIs: ``make_vec``, ``reset``/``step``, the
+policies' ``step``, and the physics time counted by a
+:class:`~lowg_evolution.tools.physics_timing.PhysicsTimer` around the env's backend (the
+env counts nothing itself).
 """
 import argparse
 from dataclasses import dataclass
@@ -40,18 +46,11 @@ import time
 
 import numpy as np
 
+from lowg_evolution.tools.physics_timing import PhysicsTimer
 from lowg_rover_sim.cli import cli_errors, ros_args_stripped
+from lowg_rover_sim.open_loop import open_loop_controls
 from lowg_rover_sim.tasks import TASKS
 from lowg_rover_sim.vec_env import make_vec
-
-
-def open_loop_controls(rng: np.random.Generator, steps: int, n: int, act_dim: int,
-                       dt_s: float) -> np.ndarray:
-    """(steps, n, act_dim) smooth controls in [-0.6, 0.6]: sinusoids of 0.5-2 Hz."""
-    freq = rng.uniform(0.5, 2.0, (1, n, act_dim))
-    phase = rng.uniform(0, 2 * np.pi, (1, n, act_dim))
-    t = np.arange(steps)[:, None, None] * dt_s
-    return 0.6 * np.sin(2 * np.pi * freq * t + phase)
 
 
 @dataclass
@@ -70,19 +69,21 @@ def bench_round(multi, single, controls: np.ndarray, seed: int) -> Round:
     for env in (multi, single):
         env.reset(seed=seed)
         env.step(controls[0])  # warm up the threads
-    inside, mj_steps, single_inside = (multi.physics_seconds, single.mj_steps,
-                                       single.physics_seconds)
+    multi_physics, single_physics = PhysicsTimer(multi), PhysicsTimer(single)
     wall = 0.0
-    for k in range(1, controls.shape[0]):
-        for env in ((multi, single) if k % 2 else (single, multi)):
-            t0 = time.perf_counter()
-            env.step(controls[k])
-            if env is multi:
-                wall += time.perf_counter() - t0
+    try:
+        for k in range(1, controls.shape[0]):
+            for env in ((multi, single) if k % 2 else (single, multi)):
+                t0 = time.perf_counter()
+                env.step(controls[k])
+                if env is multi:
+                    wall += time.perf_counter() - t0
+    finally:
+        multi_physics.remove()
+        single_physics.remove()
     steps = controls.shape[0] - 1
-    return Round(multi.num_envs * steps / wall, (multi.physics_seconds - inside) / wall,
-                 (single.mj_steps - mj_steps) / (single.physics_seconds - single_inside),
-                 wall / steps)
+    return Round(multi.num_envs * steps / wall, multi_physics.seconds / wall,
+                 single_physics.mj_steps_per_s, wall / steps)
 
 
 def median_round(rounds: list, figures: list[float]):
@@ -102,9 +103,10 @@ def make_envs(task: str, envs: int, threads: int, steps: int, seed: int):
 
 def controller_figures(arch: str, multi, single, args, open_loop_step_s: float) -> dict:
     """``--controller``: the policy step against the physics step of the batch it drives
-    (see ``lowg_snn_controller.bench.closed_loop_round``), over ``args.rounds`` rounds."""
+    (see :func:`~lowg_evolution.tools.policy_timing.closed_loop_round`), over
+    ``args.rounds`` rounds."""
+    from lowg_evolution.tools.policy_timing import closed_loop_round, PolicyStepTimer
     from lowg_snn_controller import make_policy
-    from lowg_snn_controller.bench import closed_loop_round, PolicyStepTimer
     from lowg_snn_controller.layers import padded_rows
 
     individuals = 100 if args.envs % 100 == 0 else 1

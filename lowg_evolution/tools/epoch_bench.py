@@ -1,6 +1,6 @@
 """Wall time of one thesis-protocol epoch, extrapolated from a few generations (Table 16).
 
-``python -m lowg_evolution.epoch_bench [--generations 3] [--algo de] [--task moon]``
+``python -m lowg_evolution.tools.epoch_bench [--generations 3] [--algo de] [--task moon]``
 
 Runs ``--generations`` generations of the thesis protocol (population 100, 15 episodes of
 up to 1000 steps, SNN, 2 threads) and times each. An epoch is 100 such generations plus
@@ -16,6 +16,11 @@ yardstick is the physics limit of the same episodes: the first generation is eva
 again on one thread, timing only the physics calls, and
 ``evaluation_to_same_episode_physics_limit`` compares the first generation's evaluation
 rate with ``threads`` times that rate. The last line is JSON.
+
+Measured through public APIs: ``Evolution(evaluator_factory=...)`` gets a
+:class:`~lowg_evolution.evaluation.BatchEvaluator` whose envs are made by a
+:class:`~lowg_evolution.tools.physics_timing.TimedMakeVec` (the physics time), and which
+keeps the genomes and seeds of its first ``evaluate`` call (the first generation).
 """
 import argparse
 import json
@@ -25,27 +30,38 @@ import time
 
 import numpy as np
 
+from lowg_evolution.evaluation import BatchEvaluator
 from lowg_evolution.evolution import Evolution
 from lowg_evolution.run_config import load_run_config
-from lowg_rover_sim.bench import bench_round, make_envs
+from lowg_evolution.tools.bench import bench_round, make_envs
+from lowg_evolution.tools.physics_timing import TimedMakeVec
 from lowg_rover_sim.resources import resource_path
 
 
-def same_episode_physics_limit(config, evolution, threads: int) -> float:
-    """``threads`` x the one-thread physics rate of the first generation's episodes (the
-    same genomes and seeds, from a fresh optimizer with the run's seed), in env steps/s."""
-    from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
-    from lowg_evolution.evolution import PURPOSE_EVALUATION
+class FirstCallEvaluator(BatchEvaluator):
+    """A :class:`BatchEvaluator` that keeps ``first = (genomes, seeds)`` of its first
+    :meth:`evaluate` call (the first generation's new individuals and episodes)."""
 
-    population = evolution._make_optimizer().ask()
-    seeds = episode_seeds(config.seed, 0, config.episodes, PURPOSE_EVALUATION)
-    evaluator = BatchEvaluator(config.task, evolution.policy, threads=1,
-                               reset_noise_scale=config.reset_noise_scale)
-    evaluator.evaluate(population, seeds)
-    frame_skip = next(iter(evaluator._envs.values())).task.frame_skip
-    rate = evaluator.mj_steps / evaluator.physics_seconds / frame_skip
-    evaluator.close()
-    return threads * rate
+    first = None
+
+    def evaluate(self, genomes, seeds):
+        if self.first is None:
+            self.first = (np.array(genomes, dtype=np.float64), np.array(seeds))
+        return super().evaluate(genomes, seeds)
+
+
+def same_episode_physics_limit(config, policy, genomes, seeds, threads: int) -> float:
+    """``threads`` x the one-thread physics rate of the episodes of ``genomes`` on
+    ``seeds`` (the first generation's), in env steps/s."""
+    timed = TimedMakeVec()
+    evaluator = BatchEvaluator(config.task, policy, threads=1,
+                               reset_noise_scale=config.reset_noise_scale, steps=config.steps,
+                               env_factory=timed)
+    try:
+        evaluator.evaluate(genomes, seeds)
+    finally:
+        evaluator.close()
+    return threads * timed.env_steps / timed.seconds
 
 
 def main(argv=None) -> int:
@@ -59,11 +75,18 @@ def main(argv=None) -> int:
     config = load_run_config(resource_path('config', 'evolve_thesis.yaml'), task=args.task,
                              algo=args.algo, arch=args.arch, generations=args.generations,
                              threads=args.threads)
+    timed = TimedMakeVec()
+
+    def timed_evaluator(task, policy, cfg):
+        return FirstCallEvaluator(task, policy, threads=cfg.threads,
+                                  reset_noise_scale=cfg.reset_noise_scale, steps=cfg.steps,
+                                  env_factory=timed)
+
     with tempfile.TemporaryDirectory() as out:
-        evolution = Evolution(config, out, force=True)
+        evolution = Evolution(config, out, force=True, evaluator_factory=timed_evaluator)
         t0 = time.perf_counter()
         evolution.run(progress=False)
-        physics_share = evolution.evaluator.physics_seconds / (time.perf_counter() - t0)
+        physics_share = timed.seconds / (time.perf_counter() - t0)
         import csv
 
         rows = list(csv.DictReader(open(f'{out}/history.csv')))
@@ -72,7 +95,8 @@ def main(argv=None) -> int:
     per_generation = float(walls.mean())
     eval_rate = float(steps.sum() / walls.sum())
     first_rate = float(steps[0] / walls[0])
-    same_limit = same_episode_physics_limit(config, evolution, args.threads)
+    same_limit = same_episode_physics_limit(config, evolution.policy,
+                                            *evolution.evaluator.first, args.threads)
     multi, single, controls = make_envs(args.task, 1500, args.threads, 40, 0)
     bench = bench_round(multi, single, controls, 0)
     multi.close()

@@ -1,4 +1,10 @@
-"""Timing of policy steps (used by the project's benchmark command, ``lowg-bench``)."""
+"""Timing of policy steps, alone and driving a vector env (``lowg-bench --controller``).
+
+Through public APIs only: a policy's ``init_genomes``, ``unpack``, ``initial_state`` and
+``step``, :class:`~lowg_snn_controller.policy.RowController`, and the vector envs'
+``reset``/``step``. ``python -m lowg_evolution.tools.policy_timing`` prints the policy
+step of each architecture at the thesis' batch (100 individuals x 15 episodes).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -6,7 +12,7 @@ import time
 
 import numpy as np
 
-from .policy import RowController
+from lowg_snn_controller.policy import make_policy, RowController
 
 
 class PolicyStepTimer:
@@ -91,9 +97,7 @@ def closed_loop_round(multi, single, policy, steps: int, seed: int = 0,
     return ClosedLoopRound(*(float(x) for x in np.median(times[1:], axis=0)))
 
 
-def main():  # pragma: no cover - manual use: python -m lowg_snn_controller.bench
-    from .policy import make_policy
-
+def main():  # pragma: no cover - manual use: python -m lowg_evolution.tools.policy_timing
     for arch in ('snn', 'rnn', 'mlp'):
         policy = make_policy(arch, 35, 13)
         seconds = time_policy_step(policy, 100, 15)

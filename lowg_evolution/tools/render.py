@@ -220,7 +220,7 @@ def qpos_from_bag(task, bag) -> np.ndarray:
 
 def qpos_from_genome(genome_path, task_name: str | None, steps: int, seed: int):
     """Run a genome headless (as lowg-record does) and return (task name, (T, nq) qpos)."""
-    from lowg_rover_sim.record import gait_steps, load_genome_for_task
+    from lowg_evolution.tools.record import gait_steps, load_genome_for_task
 
     record, policy, task_name = load_genome_for_task(genome_path, task_name)
     frames = [env.buffers.qpos[0].copy()
@@ -269,7 +269,7 @@ def _ensure_gl(argv) -> int | None:
         if why is None:
             env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
             env[_REEXEC_FLAG] = backend
-            return subprocess.call([sys.executable, '-m', 'lowg_rover_sim.render', *argv],
+            return subprocess.call([sys.executable, '-m', 'lowg_evolution.tools.render', *argv],
                                    env=env)
         tried.append(f'{backend}: {why}')
     raise UserError('no offscreen OpenGL backend works (' + '; '.join(tried) + '); install '

@@ -5,7 +5,7 @@ import pytest
 
 import lowg_rover_sim
 from lowg_rover_sim import make_vec, TASKS, UnknownTaskError
-from lowg_rover_sim.bench import open_loop_controls
+from lowg_rover_sim.open_loop import open_loop_controls
 from lowg_rover_sim.tasks import RoverTask
 
 
@@ -80,8 +80,8 @@ def test_the_gymnasium_tasks_python_loop_gives_the_compiled_loops_bits():
     the same bits as the compiled loop."""
     compiled = make_vec('ant', 16, num_threads=2, autoreset=False)
     python = make_vec('ant', 16, num_threads=2, autoreset=False)
-    python._physics._chunk = python._physics._python_chunk
-    assert compiled._physics._chunk != compiled._physics._python_chunk
+    python.physics._chunk = python.physics._python_chunk
+    assert compiled.physics._chunk != compiled.physics._python_chunk
     controls = open_loop_controls(np.random.default_rng(3), 20, 16, 8, 0.05)
     seeds = list(range(16))
     for a, b in zip(run_episode_rows(compiled, controls, seeds),

@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from lowg_rover_sim.bench import main
+from lowg_evolution.tools.bench import main
 
 
 def test_bench_ends_with_the_json_figures(capsys):
@@ -48,9 +48,9 @@ def test_bench_times_the_controller_driving_the_batch(capsys):
 def test_closed_loop_round_gives_both_envs_the_same_episodes():
     """The one-thread env takes the threaded env's actions and so runs the same episodes
     (the physics is bit-identical across thread counts): its step is the same physics."""
+    from lowg_evolution.tools.policy_timing import closed_loop_round
     from lowg_rover_sim import make_vec
     from lowg_snn_controller import make_policy
-    from lowg_snn_controller.bench import closed_loop_round
 
     multi = make_vec('moon', 20, num_threads=2, autoreset=True)
     single = make_vec('moon', 20, num_threads=1, autoreset=True)

@@ -1,7 +1,7 @@
 """The epoch benchmark command still builds on the benchmark helpers it imports."""
 import pytest
 
-from lowg_evolution import epoch_bench
+from lowg_evolution.tools import epoch_bench
 
 
 def test_epoch_bench_imports_and_shows_its_help(capsys):

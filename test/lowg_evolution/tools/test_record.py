@@ -9,9 +9,9 @@ from rosbags.highlevel import AnyReader
 from rosbags.interfaces import QosDurability
 import yaml
 
+from lowg_evolution.tools.record import main as record_main
+from lowg_evolution.tools.record import run_gait
 from lowg_rover_sim import bag as gait_bag
-from lowg_rover_sim.record import main as record_main
-from lowg_rover_sim.record import run_gait
 from lowg_rover_sim.rover_model import ACTUATED_JOINTS
 from lowg_snn_controller import load_genome, make_policy, save_genome
 
@@ -130,7 +130,7 @@ def test_bad_arguments(tmp_path, headless):
 
 
 def _run_cli(*args):
-    return subprocess.run([sys.executable, '-m', 'lowg_rover_sim.record', *args],
+    return subprocess.run([sys.executable, '-m', 'lowg_evolution.tools.record', *args],
                           capture_output=True, text=True, timeout=120)
 
 

@@ -7,9 +7,9 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from lowg_rover_sim import render
+from lowg_evolution.tools import render
+from lowg_evolution.tools.record import main as record_main
 from lowg_rover_sim.bag import read_gait_bag
-from lowg_rover_sim.record import main as record_main
 from lowg_rover_sim.tasks import make_task
 from lowg_snn_controller import make_policy, save_genome
 
@@ -105,7 +105,7 @@ def test_camera_follows_the_rover(genome_file, tmp_path):
 
 
 def _run_cli(*args, env=None):
-    return subprocess.run([sys.executable, '-m', 'lowg_rover_sim.render', *args],
+    return subprocess.run([sys.executable, '-m', 'lowg_evolution.tools.render', *args],
                           capture_output=True, text=True, timeout=120,
                           env=dict(os.environ, **(env or {})))
 
@@ -139,9 +139,10 @@ def test_cli_without_mujoco_gl_finds_a_backend(bag_dir, tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ('MUJOCO_GL', 'PYOPENGL_PLATFORM')}
     env.pop('DISPLAY', None)
     out = tmp_path / 'g.gif'
-    done = subprocess.run([sys.executable, '-m', 'lowg_rover_sim.render', '--bag', str(bag_dir),
-                           '--task', 'moon', '--out', str(out), '--width', '32', '--height',
-                           '32'], capture_output=True, text=True, timeout=120, env=env)
+    done = subprocess.run([sys.executable, '-m', 'lowg_evolution.tools.render', '--bag',
+                           str(bag_dir), '--task', 'moon', '--out', str(out), '--width', '32',
+                           '--height', '32'], capture_output=True, text=True, timeout=120,
+                          env=env)
     assert done.returncode == 0, done.stderr
     assert iio.imread(out, index=None).shape[1:3] == (32, 32)
 
