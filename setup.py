@@ -64,9 +64,9 @@ setup(
             'lowg-study = lowg_evolution.study.cli:main',
             'lowg-controller = lowg_snn_controller.controller_node:main',
             'lowg-sim = lowg_rover_sim.sim_node:main',
-            'lowg-bench = lowg_rover_sim.bench:main',
-            'lowg-record = lowg_rover_sim.record:main',
-            'lowg-render = lowg_rover_sim.render:main',
+            'lowg-bench = lowg_evolution.tools.bench:main',
+            'lowg-record = lowg_evolution.tools.record:main',
+            'lowg-render = lowg_evolution.tools.render:main',
         ],
     },
 )
