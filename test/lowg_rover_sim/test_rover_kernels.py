@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from lowg_rover_sim import make_vec
-from lowg_rover_sim.bench import open_loop_controls
+from lowg_rover_sim.open_loop import open_loop_controls
 from lowg_rover_sim.tasks import Task
 
 numba = pytest.importorskip('numba')
