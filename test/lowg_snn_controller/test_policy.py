@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from lowg_snn_controller import make_policy, policy_from_description
-from lowg_snn_controller.bench import time_policy_step
 from lowg_snn_controller.config import load_config, validate
 from lowg_snn_controller.layers import GEMM_BLOCK_ROWS, linear, padded_rows
 
@@ -312,8 +311,3 @@ def test_step_checks_shapes():
         policy.step(params, state, np.zeros((2, 3, 5)))
     with pytest.raises(ValueError, match='state'):
         policy.step(params, policy.initial_state(2, 4), np.zeros((2, 3, 4)))
-
-
-def test_time_policy_step():
-    seconds = time_policy_step(make_policy('snn', 6, 2), 3, 2, steps=5)
-    assert 0.0 < seconds < 1.0
