@@ -63,3 +63,11 @@ def test_closed_loop_round_gives_both_envs_the_same_episodes():
         closed_loop_round(multi, single, policy, steps=2, individuals=3)
     multi.close()
     single.close()
+
+
+def test_time_policy_step_gives_the_median_wall_time_of_a_step():
+    from lowg_evolution.tools.policy_timing import time_policy_step
+    from lowg_snn_controller import make_policy
+
+    seconds = time_policy_step(make_policy('snn', 6, 2), 3, 2, steps=5)
+    assert 0.0 < seconds < 1.0
