@@ -1,20 +1,13 @@
-# The rover's MuJoCo model and its low-gravity task (thesis 1.1, 4.5).
-# ROS 2 parameter-file format: the sim node reads the same file.
-lowg_sim:
-  ros__parameters:
-    # Physics: MuJoCo timestep and physics steps per control step (control dt = their product).
-    timestep_s: 0.01
-    frame_skip: 2
-    episode_steps: 1000
-    # Initial state: qpos/qvel noise, uniform in [-scale, scale]; 0 is fully deterministic.
-    reset_noise_scale: 0.05
-    spawn_height_m: 0.85
-    # Ground contact.
-    friction: 1.0
-    # Actuators: effort limits (N m) at |action| = 1.
-    leg_effort_nm: 60.0
-    wheel_effort_nm: 10.0
-    # Passive compliance of the leg joints (series-elastic drives): a zero command holds
-    # the rest pose; torque pulls it toward springref 0.
-    leg_stiffness_nm_per_rad: 150.0
-    leg_damping_nms_per_rad: 5.0
+# Overrides of the rover's physics and episode settings (thesis 1.1, 4.5): the keys of
+# SimConfig in lowg_rover_sim/config.py, which holds every default and what it means
+# (MuJoCo timestep 0.01 s, frame_skip 2, 1000-step episodes, reset noise 0.05, effort
+# limits 60 N m per leg motor and 10 N m for the wheel, leg stiffness 150 N m/rad and
+# damping 5 N m s/rad). An unknown key or a value of the wrong type is an error.
+#
+# A plain mapping, not a ROS parameter file: these settings build the MuJoCo model that the
+# headless evaluator, the sim node and the controller's rover spec share. The sim node's
+# own parameters are the ones it declares (ros2 param list /lowg_sim).
+#
+# Example (uncomment to use):
+# friction: 0.8
+# reset_noise_scale: 0.0    # fully deterministic starts

@@ -1,12 +1,37 @@
-"""The configuration of an evolution run, validated once (``config/evolve_*.yaml``)."""
-from dataclasses import asdict, dataclass, field, fields
+"""The configuration of an evolution run (thesis 4.4, 4.5), checked once at load.
+
+:class:`RunConfig` holds every default (the thesis protocol); a run preset
+(``config/evolve_quick.yaml``, ``config/evolve_thesis.yaml``, a run's own ``config.yaml``)
+and the command-line flags override it. :func:`load_run_config` reads them with
+:mod:`lowg_rover_sim.typed_config`: an unknown key (the valid ones listed), a duplicate
+key, a value of the wrong type (``early_stop: "false"``, ``steps: true``) or range is
+refused with one line naming the file and the key; ``controller`` is checked against the
+controller settings at load too (``hyper`` by the optimizer, before any work).
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any, get_args, Literal
 
-from lowg_rover_sim.config import ConfigError, read_yaml
 from lowg_rover_sim.tasks import TASKS
+from lowg_rover_sim.typed_config import (
+    check_at_least,
+    check_in,
+    check_types,
+    ConfigError,
+    from_mapping,
+    invalid,
+    read_yaml,
+)
+from lowg_snn_controller.config import effective_config
 
-ARCHS = ('snn', 'rnn', 'mlp')
-ALGOS = ('ga', 'nes', 'de', 'cmaes')
+Arch = Literal['snn', 'rnn', 'mlp']
+Algo = Literal['ga', 'nes', 'de', 'cmaes']
+ARCHS = get_args(Arch)
+ALGOS = get_args(Algo)
+
+__all__ = ['ALGOS', 'ARCHS', 'ConfigError', 'load_run_config', 'RunConfig']
 
 
 @dataclass(frozen=True)
@@ -14,44 +39,54 @@ class RunConfig:
     """One evolution run (thesis 4.4, 4.5). Defaults are the thesis protocol."""
 
     task: str = 'moon'
-    arch: str = 'snn'
-    algo: str = 'de'
+    """The task: a rover world (mars, moon, ceres, earth, or a variant) or a benchmark."""
+    arch: Arch = 'snn'
+    """The controller architecture (thesis 4.1)."""
+    algo: Algo = 'de'
+    """The optimizer (thesis 3.1: ga, nes, de; cmaes is not in the thesis)."""
     generations: int = 500
+    """Generations to run (thesis: 500 on the low-g worlds, 400 on the benchmarks)."""
     population: int = 100
-    episodes: int = 15            # episodes averaged into a new individual's fitness
-    epoch: int = 100              # generations between whole-population re-tests
-    retest_episodes: int = 30     # episodes of an epoch re-test (and of the NES centre)
-    final_episodes: int = 100     # episodes of the best individual's final test
-    early_stop: bool = True       # stop when an epoch does not raise the re-tested best
+    """Individuals per generation (thesis: 100), >= 2."""
+    episodes: int = 15
+    """Episodes averaged into a new individual's fitness (thesis: 15)."""
+    epoch: int = 100
+    """Generations between whole-population re-tests (thesis: 100)."""
+    retest_episodes: int = 30
+    """Episodes of an epoch re-test (and of the NES centre) (thesis: 30)."""
+    final_episodes: int = 100
+    """Episodes of the best individual's final test, whose median is reported (thesis:
+    100)."""
+    early_stop: bool = True
+    """Stop when an epoch does not raise the re-tested best."""
     seed: int = 0
-    threads: int | None = None    # physics threads (None: all cores)
-    steps: int | None = None      # episode length cap (None: the task's, 1000)
+    """Seed of the optimizer, the initial genomes and the episodes, >= 0."""
+    threads: int | None = None
+    """Physics threads (null: all cores); results do not depend on it."""
+    steps: int | None = None
+    """Episode length cap in control steps (null: the task's, 1000)."""
     reset_noise_scale: float | None = None
-    hyper: dict = field(default_factory=dict)       # optimizer hyperparameters
-    controller: dict = field(default_factory=dict)  # controllers.yaml overrides
+    """Initial-state noise scale in [0, 10) (null: the task's default)."""
+    hyper: dict[str, Any] = field(default_factory=dict)
+    """Optimizer hyperparameters (the fields of the algorithm's ``*Hyper`` dataclass,
+    checked by the optimizer; empty: the thesis' values, 4.3)."""
+    controller: dict[str, Any] = field(default_factory=dict)
+    """Overrides of ``controllers.yaml`` (same nested layout), checked at load."""
 
-    def validate(self) -> 'RunConfig':
+    def __post_init__(self):
+        check_types(self)
         if self.task not in TASKS:
-            raise ConfigError(f'unknown task {self.task!r}; valid tasks: {", ".join(TASKS)}')
-        if self.arch not in ARCHS:
-            raise ConfigError(f'unknown arch {self.arch!r}; expected one of {", ".join(ARCHS)}')
-        if self.algo not in ALGOS:
-            raise ConfigError(f'unknown algo {self.algo!r}; expected one of {", ".join(ALGOS)}')
-        for name in ('generations', 'population', 'episodes', 'epoch', 'retest_episodes',
-                     'final_episodes'):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ConfigError(f'{name} must be an integer >= 1, got {value!r}')
-        if self.population < 2:
-            raise ConfigError(f'population must be >= 2, got {self.population}')
-        if not isinstance(self.seed, int) or self.seed < 0:
-            raise ConfigError(f'seed must be an integer >= 0, got {self.seed!r}')
-        if self.threads is not None and (not isinstance(self.threads, int) or self.threads < 1):
-            raise ConfigError(f'threads must be an integer >= 1, got {self.threads!r}')
-        if self.steps is not None and (not isinstance(self.steps, int) or self.steps < 1):
-            raise ConfigError(f'steps must be an integer >= 1, got {self.steps!r}')
-        if not isinstance(self.hyper, dict) or not isinstance(self.controller, dict):
-            raise ConfigError('hyper and controller must be mappings')
+            raise invalid('task', 'one of ' + ', '.join(TASKS), self.task)
+        check_at_least(self, 1, 'generations', 'episodes', 'epoch', 'retest_episodes',
+                       'final_episodes', 'threads', 'steps')
+        check_at_least(self, 2, 'population')
+        check_at_least(self, 0, 'seed')
+        check_in(self, 'reset_noise_scale', 0.0, 10.0)
+        effective_config(self.controller, key='controller')
+
+    def validate(self) -> RunConfig:
+        """Return self: construction has checked every field already (kept for callers
+        written before the checks moved into ``__post_init__``; to be removed)."""
         return self
 
     def to_dict(self) -> dict:
@@ -66,21 +101,10 @@ class RunConfig:
 
 
 def load_run_config(path: Path | str | None, **overrides) -> RunConfig:
-    """A RunConfig from a YAML preset (or the defaults), then command-line overrides."""
-    values = {}
+    """A RunConfig from a YAML preset (or the defaults), then command-line overrides
+    (None: not given). Raises ConfigError (one line naming the file and the key)."""
+    config = RunConfig()
     if path is not None:
-        data = read_yaml(path)
-        if not isinstance(data, dict):
-            raise ConfigError(f'{path}: expected a mapping of run settings')
-        values.update(data)
-    values.update({k: v for k, v in overrides.items() if v is not None})
-    known = {f.name for f in fields(RunConfig)}
-    unknown = sorted(set(values) - known)
-    if unknown:
-        raise ConfigError(f'unknown run setting(s) {", ".join(unknown)}; '
-                          f'expected some of {", ".join(sorted(known))}')
-    if values.get('hyper') is None:
-        values['hyper'] = {}
-    if values.get('controller') is None:
-        values['controller'] = {}
-    return RunConfig(**values).validate()
+        config = from_mapping(RunConfig, read_yaml(path), where=str(path))
+    given = {k: v for k, v in overrides.items() if v is not None}
+    return from_mapping(RunConfig, given, where='command line', base=config)

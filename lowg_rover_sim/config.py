@@ -1,84 +1,162 @@
-"""Typed configuration of the rover simulation, validated once at load.
+"""Typed configuration of the rover simulation (thesis 1.1, 4.5), checked once at load.
 
-``config/rover.yaml`` (ROS 2 parameter-file format, node ``lowg_sim``) holds the physics
-settings; ``config/worlds.yaml`` the gravities of the worlds and the fitness weights
-(thesis 4.5). Every value has a typed default here; a file may override any subset.
-An unknown key or a value of the wrong type is refused with one line naming it.
+The dataclasses below hold every default; ``config/rover.yaml`` (overrides of
+:class:`SimConfig`, a plain mapping) and ``config/worlds.yaml`` (the worlds, their
+variants and overrides of :class:`RewardConfig`) hold what differs. Both are read by
+:mod:`lowg_rover_sim.typed_config`: an unknown key, a duplicate key or a value of the wrong
+type or range is refused with one line naming the file and the key.
+
+``rover.yaml`` is not a ROS parameter file: the physics settings build the MuJoCo model
+that the headless evaluator, the sim node and the controller's rover spec (effort limits)
+share, so they are not parameters of one node. The sim node's own parameters are those it
+declares (``ros2 param list /lowg_sim``).
 """
-from dataclasses import dataclass, fields, replace
-import math
-from pathlib import Path
-from typing import Any
+from __future__ import annotations
 
-import yaml
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 from lowg_rover_sim.resources import resource_path
+from lowg_rover_sim.typed_config import (
+    check_at_least,
+    check_in,
+    check_positive,
+    check_types,
+    ConfigError,
+    from_mapping,
+    invalid,
+    load_file,
+    read_yaml,
+)
 
 EARTH_GRAVITY_MPS2 = 9.81
 
-
-class ConfigError(ValueError):
-    """A configuration file or value that does not fit; the message is one line."""
+__all__ = ['ConfigError', 'EARTH_GRAVITY_MPS2', 'load_sim_config', 'load_worlds',
+           'read_yaml', 'RewardConfig', 'SimConfig', 'VariantSpec', 'WorldConfig',
+           'WorldSpec', 'WorldsFile']
 
 
 @dataclass(frozen=True)
 class SimConfig:
-    """Physics and episode settings of the rover (``config/rover.yaml``)."""
+    """Physics and episode settings of the rover (overrides: ``config/rover.yaml``)."""
 
     timestep_s: float = 0.01
+    """MuJoCo physics timestep (s)."""
     frame_skip: int = 2
+    """Physics steps per control step (control dt = timestep_s * frame_skip)."""
     episode_steps: int = 1000
+    """Control steps of an episode (thesis 4.5: 1000)."""
     reset_noise_scale: float = 0.05
+    """Initial qpos/qvel noise, uniform in [-scale, scale], in [0, 1); 0: deterministic."""
     spawn_height_m: float = 0.85
+    """Height of the body's centre at the start of an episode (m)."""
     friction: float = 1.0
+    """Sliding friction of the ground contact."""
     leg_effort_nm: float = 60.0
+    """Effort limit (N m) of each leg motor, reached at |action| = 1."""
     wheel_effort_nm: float = 10.0
+    """Effort limit (N m) of the reaction-wheel motor, reached at |action| = 1."""
     leg_stiffness_nm_per_rad: float = 150.0
+    """Passive compliance of the leg joints (series-elastic drives, N m/rad, >= 0): a zero
+    command holds the rest pose, the torque pulls the joint toward springref 0."""
     leg_damping_nms_per_rad: float = 5.0
+    """Passive damping of the leg joints (N m s/rad, >= 0); 0: undamped."""
+
+    def __post_init__(self):
+        check_types(self)
+        check_positive(self, 'timestep_s', 'frame_skip', 'episode_steps', 'spawn_height_m',
+                       'friction', 'leg_effort_nm', 'wheel_effort_nm')
+        check_in(self, 'reset_noise_scale', 0.0, 1.0)
+        check_at_least(self, 0.0, 'leg_stiffness_nm_per_rad', 'leg_damping_nms_per_rad')
 
     @property
     def control_dt_s(self) -> float:
         """Seconds per control step: a whole multiple (frame_skip) of the physics step."""
         return self.timestep_s * self.frame_skip
 
-    def validate(self) -> 'SimConfig':
-        _positive(self, 'timestep_s', 'frame_skip', 'episode_steps', 'spawn_height_m',
-                  'friction', 'leg_effort_nm', 'wheel_effort_nm')
-        if not (0.0 <= self.reset_noise_scale < 1.0):
-            raise ConfigError(f'reset_noise_scale must be in [0, 1), got {self.reset_noise_scale}')
-        for name in ('leg_stiffness_nm_per_rad', 'leg_damping_nms_per_rad'):
-            value = getattr(self, name)
-            if not math.isfinite(value) or value < 0:
-                raise ConfigError(f'{name} must be a finite number >= 0, got {value}')
-        return self
-
 
 @dataclass(frozen=True)
 class RewardConfig:
-    """Weights of the named fitness terms (thesis 4.5), given for Earth gravity."""
+    """Weights of the named fitness terms (thesis 4.5), given for Earth gravity: the energy
+    and impact terms scale with gravity / 9.81 ("in lower gravity bodies, the cost of
+    impact and energy used are decreased")."""
 
     forward_weight: float = 1.0
+    """Reward per m/s of the body's forward (x) velocity."""
     energy_weight_earth: float = 0.5
+    """Cost per sum(action^2) per step, at 9.81 m/s^2."""
     impact_weight_earth: float = 0.0005
+    """Cost per newton of foot contact force above the impact threshold, at 9.81 m/s^2."""
     impact_threshold_n_earth: float = 400.0
+    """Contact force (N) above which an impact costs, at 9.81 m/s^2 (scales with gravity)."""
     survival_reward: float = 1.0
+    """Reward per control step survived."""
 
-    def validate(self) -> 'RewardConfig':
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not math.isfinite(value) or value < 0:
-                raise ConfigError(f'reward.{f.name} must be a finite number >= 0, got {value}')
-        return self
+    def __post_init__(self):
+        check_types(self)
+        check_at_least(self, 0.0, 'forward_weight', 'energy_weight_earth',
+                       'impact_weight_earth', 'impact_threshold_n_earth', 'survival_reward')
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    """One world of ``worlds.yaml``'s ``worlds`` section."""
+
+    gravity_mps2: float
+    """Gravity (m/s^2), in [0, 100)."""
+
+    def __post_init__(self):
+        check_types(self)
+        check_in(self, 'gravity_mps2', 0.0, 100.0)
+
+
+@dataclass(frozen=True)
+class VariantSpec:
+    """A named variant of a world (``worlds.yaml``'s ``variants`` section)."""
+
+    world: str
+    """The world it varies (a key of ``worlds``)."""
+    energy_weight_scale: float = 1.0
+    """Factor on the world's energy weight (Appendix B: a lower movement cost on Ceres)."""
+
+    def __post_init__(self):
+        check_types(self)
+        check_at_least(self, 0.0, 'energy_weight_scale')
+
+
+@dataclass(frozen=True)
+class WorldsFile:
+    """``config/worlds.yaml``: the worlds (thesis 4.5), their variants, the reward weights."""
+
+    worlds: dict[str, WorldSpec]
+    """World name -> its gravity."""
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    """Overrides of the fitness weights, shared by every world."""
+    variants: dict[str, VariantSpec] = field(default_factory=dict)
+    """Variant name -> the world it varies and how."""
+
+    def __post_init__(self):
+        check_types(self)
+        for name, variant in self.variants.items():
+            if variant.world not in self.worlds:
+                raise invalid(f'variants.{name}.world',
+                              'one of ' + ', '.join(self.worlds), variant.world)
+            if name in self.worlds:
+                raise invalid(f'variants.{name}', 'a name that is not also a world', name)
 
 
 @dataclass(frozen=True)
 class WorldConfig:
-    """One world: its gravity and the reward weights scaled to it."""
+    """One world as a task uses it: its gravity and the reward weights scaled to it."""
 
     name: str
+    """The world's (or variant's) name, the task name."""
     gravity_mps2: float
+    """Gravity (m/s^2)."""
     reward: RewardConfig
+    """The fitness weights, given for Earth."""
     energy_weight_scale: float = 1.0
+    """Factor on the energy weight (a variant's)."""
 
     @property
     def gravity_ratio(self) -> float:
@@ -98,82 +176,21 @@ class WorldConfig:
         return self.reward.impact_threshold_n_earth * self.gravity_ratio
 
 
-def _positive(obj: Any, *names: str) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise ConfigError(f'{name} must be a finite number > 0, got {value!r}')
-
-
-def _typed(cls, values: dict, where: str):
-    """Build dataclass ``cls`` from ``values``, checking keys and types against its defaults."""
-    if not isinstance(values, dict):
-        raise ConfigError(f'{where}: expected a mapping, got {type(values).__name__}')
-    known = {f.name: f for f in fields(cls)}
-    out = {}
-    for key, value in values.items():
-        if key not in known:
-            raise ConfigError(f'{where}: unknown key {key!r}; expected one of {sorted(known)}')
-        default = getattr(cls, key, None)
-        if isinstance(default, bool) or isinstance(value, bool):
-            ok = isinstance(value, type(default))
-        elif isinstance(default, int) and not isinstance(default, bool):
-            ok = isinstance(value, int)
-        elif isinstance(default, float):
-            ok = isinstance(value, (int, float))
-            value = float(value) if ok else value
-        else:
-            ok = True
-        if not ok:
-            raise ConfigError(f'{where}: {key} must be {type(default).__name__}, got {value!r}')
-        out[key] = value
-    return out
-
-
-def read_yaml(path: Path | str) -> Any:
-    """``yaml.safe_load`` a file, refusing a missing or malformed one with one line."""
-    path = Path(path)
-    try:
-        with open(path, encoding='utf-8') as stream:
-            return yaml.safe_load(stream)
-    except FileNotFoundError:
-        raise ConfigError(f'config file {path} does not exist') from None
-    except yaml.YAMLError as error:
-        first_line = str(error).splitlines()[0]
-        raise ConfigError(f'config file {path} is not valid YAML: {first_line}') from None
-
-
 def load_sim_config(path: Path | str | None = None, **overrides) -> SimConfig:
-    """Load ``config/rover.yaml`` (or ``path``) into a validated SimConfig."""
-    data = read_yaml(path or resource_path('config', 'rover.yaml')) or {}
-    if not isinstance(data, dict):
-        raise ConfigError('rover.yaml: expected lowg_sim: ros__parameters: {...}')
-    params = data.get('lowg_sim', {}).get('ros__parameters', {})
-    values = _typed(SimConfig, params, 'rover.yaml lowg_sim.ros__parameters')
-    values.update(_typed(SimConfig, overrides, 'sim config override'))
-    return SimConfig(**values).validate()
+    """``config/rover.yaml`` (or ``path``) over the defaults, then ``overrides`` (keyword
+    arguments, checked as the file's keys are). Raises ConfigError (one line)."""
+    path = path or resource_path('config', 'rover.yaml')
+    sim = load_file(SimConfig, path)
+    return from_mapping(SimConfig, overrides, where='sim config override', base=sim)
 
 
 def load_worlds(path: Path | str | None = None) -> dict[str, WorldConfig]:
-    """Load ``config/worlds.yaml``: world and variant name -> WorldConfig."""
-    data = read_yaml(path or resource_path('config', 'worlds.yaml'))
-    if not isinstance(data, dict) or 'worlds' not in data:
-        raise ConfigError('worlds.yaml: expected a mapping with a "worlds" section')
-    reward = RewardConfig(**_typed(RewardConfig, data.get('reward', {}), 'worlds.yaml reward'))
-    reward.validate()
-    worlds = {}
-    for name, spec in data['worlds'].items():
-        if not isinstance(spec, dict) or 'gravity_mps2' not in spec:
-            raise ConfigError(f'worlds.yaml: world {name!r} needs gravity_mps2')
-        gravity = spec['gravity_mps2']
-        if not isinstance(gravity, (int, float)) or not (0 <= gravity < 100):
-            raise ConfigError(f'worlds.yaml: {name}.gravity_mps2 must be in [0, 100), '
-                              f'got {gravity!r}')
-        worlds[name] = WorldConfig(name=name, gravity_mps2=float(gravity), reward=reward)
-    for name, spec in (data.get('variants') or {}).items():
-        base = spec.get('world') if isinstance(spec, dict) else None
-        if base not in worlds:
-            raise ConfigError(f'worlds.yaml: variant {name!r} names unknown world {base!r}')
-        scale = spec.get('energy_weight_scale', 1.0)
-        worlds[name] = replace(worlds[base], name=name, energy_weight_scale=float(scale))
+    """Load ``config/worlds.yaml`` (or ``path``): world and variant name -> WorldConfig."""
+    spec = load_file(WorldsFile, path or resource_path('config', 'worlds.yaml'))
+    worlds = {name: WorldConfig(name=name, gravity_mps2=world.gravity_mps2,
+                                reward=spec.reward)
+              for name, world in spec.worlds.items()}
+    for name, variant in spec.variants.items():
+        worlds[name] = replace(worlds[variant.world], name=name,
+                               energy_weight_scale=variant.energy_weight_scale)
     return worlds

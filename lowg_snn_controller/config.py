@@ -1,92 +1,267 @@
-"""Controller settings: ``config/controllers.yaml`` validated against typed defaults.
+"""Controller settings: the dataclasses below, overridden by ``config/controllers.yaml``.
 
-:data:`DEFAULTS` is the schema: every key the file may hold, with the type its value must
-have (an int is accepted where a float is expected; a ``[low, high]`` pair of numbers
-where a pair is expected). The file and the ``config`` overrides given to ``make_policy``
-may omit keys (the defaults apply) but an unknown key or a value of the wrong type raises
-``ValueError`` with one line naming the dotted key, e.g. ``snn.spike_train_length:
-expected int, got str``.
+:class:`ControllerConfig` is the schema and holds every default, one frozen dataclass per
+section (``common``, ``mlp``, ``rnn``, ``snn``, ``neurons.<model>``), each field with its
+docstring. ``controllers.yaml`` and the ``config`` overrides given to ``make_policy`` (the
+same nested layout) hold only what differs; they are read by
+:mod:`lowg_rover_sim.typed_config` (a mujoco-free module): an unknown key (the valid ones
+listed), a duplicate key or a value of the wrong type or range raises ``ValueError``
+(:class:`ConfigError`) with one line naming the dotted key, e.g.
+``snn.spike_train_length: expected int, got str ('ten')``. Every integer
+setting is a count >= 1, every number finite, every ``[low, high]`` pair finite with
+low <= high.
 
-Values that come from the thesis (section 4.1 and 2.3.1): MLP history of 4 observations,
-hidden sizes proportional to the input (factor 1 here), preprocessor ``in -> 2 in -> in``,
-context stratum twice the input size, sine decoding of the output spike frequency with an
-evolved gain, Berland neurons. The thesis gives no numbers for the spike-train length,
-initialisation scales or neuron-parameter ranges; the defaults below are this package's
-choices (documented in controllers.yaml).
+The networks read the configuration as a plain nested dict (:func:`validate`,
+:func:`effective_config`, :data:`DEFAULTS`: ``config['snn']['neuron_model']``; pairs are
+tuples), which is also what a genome file's description stores (:func:`to_jsonable`).
+
+Values that come from the thesis (section 4.1 and 2.3.1) are marked (thesis): MLP history
+of 4 observations, hidden sizes proportional to the input (factor 1 here), preprocessor
+``in -> 2 in -> in``, context stratum twice the input size, sine decoding of the output
+spike frequency with an evolved gain, Berland neurons. The thesis gives no numbers for the
+spike-train length, initialisation scales or neuron-parameter ranges; those defaults are
+this package's choices.
 """
 from __future__ import annotations
 
-import copy
+from dataclasses import asdict, dataclass, field, fields
 import math
 from pathlib import Path
 import sys
-from typing import Any, Mapping
+from typing import Any, get_args, Literal, Mapping
 
-import yaml
+from lowg_rover_sim.typed_config import (
+    check_types,
+    ConfigError,
+    from_mapping,
+    invalid,
+    load_file,
+)
 
 CONFIG_NAME = 'controllers.yaml'
-DTYPES = ('float32', 'float64')
 PI = math.pi
+Dtype = Literal['float32', 'float64']
+DTYPES = get_args(Dtype)
+Range = tuple[float, float]
+"""A ``[low, high]`` pair of finite numbers, low <= high."""
+
+__all__ = ['BerlandConfig', 'CommonConfig', 'ConfigError', 'ControllerConfig', 'DEFAULTS',
+           'DTYPES', 'default_config_path', 'effective_config', 'IzhikevichConfig',
+           'LIFConfig', 'load_config', 'MLPConfig', 'NeuronsConfig', 'RNNConfig',
+           'SNNConfig', 'to_jsonable', 'validate']
 
 
-def _pair(low: float, high: float) -> tuple[float, float]:
-    return (float(low), float(high))
+class _Section:
+    """Checks shared by every controller section: integers are counts >= 1, numbers are
+    finite, pairs are finite with low <= high."""
+
+    def __post_init__(self):
+        check_types(self)
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, (bool, str)) or value is None:
+                continue
+            if isinstance(value, int) and value < 1:
+                raise invalid(f.name, 'a positive int', value)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise invalid(f.name, 'a finite number', value)
+            if isinstance(value, tuple) and not (
+                    all(math.isfinite(v) for v in value) and value[0] <= value[1]):
+                raise invalid(f.name, 'a [low, high] pair of finite numbers with '
+                              'low <= high', value)
 
 
-#: schema and default values; tuples are ``[low, high]`` pairs
-DEFAULTS: dict[str, Any] = {
-    'common': {
-        'obs_clip': 1000.0,  # observations: NaN -> 0, +-inf and beyond -> +-obs_clip
-        'weight_init_scale': 1.0,  # weights ~ N(0, (scale / sqrt(fan_in))^2)
-        'bias_init_std': 0.1,  # biases ~ N(0, std^2)
-        'dtype': 'float32',  # the networks' arithmetic: float32, or float64 (see the yaml)
-    },
-    'mlp': {
-        'history': 4,  # thesis 4.1: last 4 observations concatenated
-        'hidden_factor': 1,  # hidden size = hidden_factor * (history * obs_dim)
-        'hidden_layers': 3,  # thesis 4.1: three hidden layers, tanh
-    },
-    'rnn': {
-        'recurrent_factor': 2,  # thesis 4.1: recurrent layer twice the input size
-    },
-    'snn': {
-        'neuron_model': 'berland',  # thesis 2.3: the Controller Model
-        'context_factor': 2,  # L2 size = context_factor * obs_dim (thesis 4.1)
-        'spike_train_length': 10,  # N of thesis 2.3.1 "Function of the output spikes"
-        'gain_bounds': _pair(-4 * PI, 4 * PI),  # action = sin(gain * frequency)
-        'gain_init': _pair(-PI, PI),
-    },
-    'neurons': {
-        'berland': {
-            'initial_threshold': 1.0,
-            'bounds': {'a': _pair(0.0, 1.0), 'b': _pair(0.0, 1.0), 'c': _pair(0.05, 4.0)},
-            'init': {'a': _pair(0.5, 1.0), 'b': _pair(0.0, 0.5), 'c': _pair(0.2, 2.0)},
-        },
-        'izhikevich': {
-            'dt': 1.0,
-            'substeps': 2,
-            'v_init': -65.0,
-            'u_init': -13.0,
-            'v_limit': 1000.0,
-            'bounds': {
-                'k1': _pair(0.0, 0.1), 'k2': _pair(0.0, 10.0), 'k3': _pair(50.0, 200.0),
-                'a': _pair(0.001, 0.2), 'b': _pair(0.0, 0.5), 'c': _pair(-80.0, -40.0),
-                'd': _pair(0.0, 10.0), 'threshold': _pair(10.0, 50.0),
-            },
-            'init': {
-                # near Izhikevich's 0.04, 5, 140: wider spreads lose the resting state
-                # ((k2 - b)^2 < 4 k1 k3) and the neuron fires without input
-                'k1': _pair(0.0395, 0.04), 'k2': _pair(5.0, 5.05), 'k3': _pair(139.0, 140.0),
-                'a': _pair(0.01, 0.05), 'b': _pair(0.2, 0.25), 'c': _pair(-70.0, -50.0),
-                'd': _pair(2.0, 8.0), 'threshold': _pair(28.0, 32.0),
-            },
-        },
-        'lif': {
-            'bounds': {'leak': _pair(0.0, 1.0), 'threshold': _pair(0.05, 4.0)},
-            'init': {'leak': _pair(0.5, 1.0), 'threshold': _pair(0.2, 2.0)},
-        },
-    },
-}
+@dataclass(frozen=True)
+class CommonConfig(_Section):
+    """Settings of every architecture."""
+
+    obs_clip: float = 1000.0
+    """Observations: NaN -> 0, +-inf and larger values -> +-obs_clip."""
+    weight_init_scale: float = 1.0
+    """Initial weights ~ N(0, (scale / sqrt(fan_in))^2)."""
+    bias_init_std: float = 0.1
+    """Initial biases ~ N(0, std^2)."""
+    dtype: Dtype = 'float32'
+    """The networks' arithmetic: float32, or float64. The genome stays float64; the SNN step
+    is bound by memory traffic (its weights: 6 MB in float32 at 100 individuals, 12 MB in
+    float64), so float32 is about 1.5 times faster. Genome files keep the dtype they were
+    evolved with (files written before this setting existed: float64)."""
+
+
+@dataclass(frozen=True)
+class MLPConfig(_Section):
+    """The MLP (thesis 4.1)."""
+
+    history: int = 4
+    """(thesis) Input = the last 4 observations concatenated."""
+    hidden_factor: int = 1
+    """Hidden size = hidden_factor * history * obs_dim (thesis: proportional)."""
+    hidden_layers: int = 3
+    """(thesis) Three hidden layers, tanh everywhere."""
+
+
+@dataclass(frozen=True)
+class RNNConfig(_Section):
+    """The recurrent network (thesis 4.1)."""
+
+    recurrent_factor: int = 2
+    """(thesis) Recurrent layer twice the input size."""
+
+
+@dataclass(frozen=True)
+class SNNConfig(_Section):
+    """The stratified spiking network (thesis 2.3, 4.1)."""
+
+    neuron_model: str = 'berland'
+    """(thesis) The Controller Model, ``berland``; also ``izhikevich``, ``lif``."""
+    context_factor: int = 2
+    """(thesis) Context stratum L2 = context_factor * obs_dim neurons."""
+    spike_train_length: int = 10
+    """N control steps of output spikes whose frequency is decoded (thesis 2.3.1)."""
+    gain_bounds: Range = (-4 * PI, 4 * PI)
+    """Range of the evolved output gain: action = sin(gain * frequency)."""
+    gain_init: Range = (-PI, PI)
+    """Range that new genomes draw the gain from, uniformly."""
+
+    def __post_init__(self):
+        super().__post_init__()
+        from .neurons import NEURON_MODELS  # local import: neurons does not need config
+
+        if self.neuron_model not in NEURON_MODELS:
+            raise ConfigError(
+                f'neuron_model: unknown model {self.neuron_model!r} (expected one of: '
+                f'{", ".join(sorted(NEURON_MODELS))})')
+
+
+# Per-neuron evolved parameters: genes are clipped to ``bounds`` when a genome is unpacked;
+# new genomes draw them uniformly from ``init``.
+@dataclass(frozen=True)
+class BerlandRanges(_Section):
+    """A range per evolved parameter of the Berland neuron."""
+
+    a: Range
+    """Membrane decay (m = a m without a spike)."""
+    b: Range
+    """Threshold adaptation rate (t += b m; t relaxes to c at rate b/2)."""
+    c: Range
+    """Resting threshold."""
+
+
+@dataclass(frozen=True)
+class BerlandConfig(_Section):
+    """The thesis' Controller Model (2.3): m = m + I; spike if m >= t; t relaxes to c at
+    rate b/2."""
+
+    initial_threshold: float = 1.0
+    """t at episode start (m starts at 0)."""
+    bounds: BerlandRanges = field(default_factory=lambda: BerlandRanges(
+        a=(0.0, 1.0), b=(0.0, 1.0), c=(0.05, 4.0)))
+    """Genes are clipped to these ranges when a genome is unpacked."""
+    init: BerlandRanges = field(default_factory=lambda: BerlandRanges(
+        a=(0.5, 1.0), b=(0.0, 0.5), c=(0.2, 2.0)))
+    """New genomes draw their genes uniformly from these ranges."""
+
+
+@dataclass(frozen=True)
+class IzhikevichRanges(_Section):
+    """A range per evolved parameter of the Izhikevich neuron."""
+
+    k1: Range
+    """Quadratic term of v' (Izhikevich: 0.04)."""
+    k2: Range
+    """Linear term of v' (Izhikevich: 5)."""
+    k3: Range
+    """Constant term of v' (Izhikevich: 140)."""
+    a: Range
+    """Recovery rate of u."""
+    b: Range
+    """Sensitivity of u to v."""
+    c: Range
+    """v after a spike."""
+    d: Range
+    """u increment after a spike."""
+    threshold: Range
+    """Spike when v exceeds it."""
+
+
+@dataclass(frozen=True)
+class IzhikevichConfig(_Section):
+    """Izhikevich's neuron: v' = k1 v^2 + k2 v + k3 - u + I; u' = a (b v - u)."""
+
+    dt: float = 1.0
+    """One control step, integrated in ``substeps`` Euler steps."""
+    substeps: int = 2
+    """Euler steps per control step."""
+    v_init: float = -65.0
+    """v at episode start."""
+    u_init: float = -13.0
+    """u at episode start."""
+    v_limit: float = 1000.0
+    """v is clipped to +-v_limit after each Euler step."""
+    bounds: IzhikevichRanges = field(default_factory=lambda: IzhikevichRanges(
+        k1=(0.0, 0.1), k2=(0.0, 10.0), k3=(50.0, 200.0), a=(0.001, 0.2), b=(0.0, 0.5),
+        c=(-80.0, -40.0), d=(0.0, 10.0), threshold=(10.0, 50.0)))
+    """Genes are clipped to these ranges when a genome is unpacked."""
+    init: IzhikevichRanges = field(default_factory=lambda: IzhikevichRanges(
+        k1=(0.0395, 0.04), k2=(5.0, 5.05), k3=(139.0, 140.0), a=(0.01, 0.05),
+        b=(0.2, 0.25), c=(-70.0, -50.0), d=(2.0, 8.0), threshold=(28.0, 32.0)))
+    """New genomes draw their genes uniformly from these ranges: near Izhikevich's 0.04, 5,
+    140, since wider spreads can lose the resting state ((k2 - b)^2 < 4 k1 k3) and the
+    neuron then fires without input."""
+
+
+@dataclass(frozen=True)
+class LIFRanges(_Section):
+    """A range per evolved parameter of the leaky integrate-and-fire neuron."""
+
+    leak: Range
+    """Membrane decay per control step."""
+    threshold: Range
+    """Spike (and v = 0) when v reaches it."""
+
+
+@dataclass(frozen=True)
+class LIFConfig(_Section):
+    """Leaky integrate-and-fire: v = leak * v + I; spike and v = 0 if v >= threshold."""
+
+    bounds: LIFRanges = field(default_factory=lambda: LIFRanges(
+        leak=(0.0, 1.0), threshold=(0.05, 4.0)))
+    """Genes are clipped to these ranges when a genome is unpacked."""
+    init: LIFRanges = field(default_factory=lambda: LIFRanges(
+        leak=(0.5, 1.0), threshold=(0.2, 2.0)))
+    """New genomes draw their genes uniformly from these ranges."""
+
+
+@dataclass(frozen=True)
+class NeuronsConfig(_Section):
+    """The neuron models of the SNN (``snn.neuron_model`` picks one)."""
+
+    berland: BerlandConfig = field(default_factory=BerlandConfig)
+    """(thesis) The Controller Model."""
+    izhikevich: IzhikevichConfig = field(default_factory=IzhikevichConfig)
+    """Izhikevich's model."""
+    lif: LIFConfig = field(default_factory=LIFConfig)
+    """Leaky integrate-and-fire."""
+
+
+@dataclass(frozen=True)
+class ControllerConfig(_Section):
+    """Every controller setting (the layout of ``controllers.yaml``)."""
+
+    common: CommonConfig = field(default_factory=CommonConfig)
+    """Settings of every architecture."""
+    mlp: MLPConfig = field(default_factory=MLPConfig)
+    """The MLP."""
+    rnn: RNNConfig = field(default_factory=RNNConfig)
+    """The recurrent network."""
+    snn: SNNConfig = field(default_factory=SNNConfig)
+    """The spiking network."""
+    neurons: NeuronsConfig = field(default_factory=NeuronsConfig)
+    """The SNN's neuron models."""
+
+
+#: every default, as the nested dict the networks read (pairs are tuples)
+DEFAULTS: dict[str, Any] = asdict(ControllerConfig())
 
 
 def default_config_path() -> Path | None:
@@ -101,109 +276,48 @@ def default_config_path() -> Path | None:
     return None
 
 
-def _type_name(value: Any) -> str:
-    return type(value).__name__
+def _as_config(config: ControllerConfig | Mapping) -> ControllerConfig:
+    if isinstance(config, ControllerConfig):
+        return config
+    return from_mapping(ControllerConfig, config, where='controller config')
 
 
-def _coerce(key: str, default: Any, value: Any) -> Any:
-    """Check ``value`` against the type of ``default``; return the normalised value."""
-    if isinstance(default, dict):
-        if not isinstance(value, Mapping):
-            raise ValueError(f'{key}: expected a mapping, got {_type_name(value)}')
-        return _merge(key, default, value)
-    if isinstance(default, tuple):
-        if (not isinstance(value, (list, tuple)) or len(value) != 2
-                or not all(_is_number(v) for v in value)):
-            raise ValueError(f'{key}: expected a [low, high] pair of numbers, got {value!r}')
-        low, high = float(value[0]), float(value[1])
-        if not (math.isfinite(low) and math.isfinite(high) and low <= high):
-            raise ValueError(f'{key}: expected finite low <= high, got {value!r}')
-        return (low, high)
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise ValueError(f'{key}: expected bool, got {_type_name(value)}')
-        return value
-    if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f'{key}: expected int, got {_type_name(value)}')
-        if value < 1:
-            raise ValueError(f'{key}: expected a positive int, got {value}')
-        return value
-    if isinstance(default, float):
-        if not _is_number(value):
-            raise ValueError(f'{key}: expected float, got {_type_name(value)}')
-        if not math.isfinite(float(value)):
-            raise ValueError(f'{key}: expected a finite float, got {value!r}')
-        return float(value)
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise ValueError(f'{key}: expected str, got {_type_name(value)}')
-        return value
-    raise TypeError(f'{key}: unsupported default {default!r}')  # schema bug
+def validate(overrides: Mapping | None, base: ControllerConfig | Mapping | None = None, *,
+             key: str = '') -> dict:
+    """Merge ``overrides`` over ``base`` (default: the defaults), checking every key.
 
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-def _merge(prefix: str, defaults: Mapping, overrides: Mapping) -> dict:
-    merged = copy.deepcopy(dict(defaults))
-    for name, value in overrides.items():
-        key = f'{prefix}.{name}' if prefix else str(name)
-        if name not in defaults:
-            raise ValueError(
-                f'unknown key {key!r} (expected one of: {", ".join(sorted(defaults))})')
-        merged[name] = _coerce(key, defaults[name], value)
-    return merged
-
-
-def validate(overrides: Mapping | None, base: Mapping | None = None) -> dict:
-    """Merge ``overrides`` over ``base`` (default :data:`DEFAULTS`), type-checking each key.
-
-    Returns a new fully populated config; raises ValueError (one line) on bad input.
+    ``key``: the dotted key of ``overrides`` in its file, for the messages (e.g.
+    ``controller`` in a run preset). Returns a new fully populated config dict; raises
+    ValueError (one line) on bad input.
     """
-    base = DEFAULTS if base is None else base
+    base = ControllerConfig() if base is None else _as_config(base)
     if overrides is None:
-        return copy.deepcopy(dict(base))
+        return asdict(base)
     if not isinstance(overrides, Mapping):
-        raise ValueError(f'controller config: expected a mapping, got {_type_name(overrides)}')
-    config = _merge('', base, overrides)
-    from .neurons import NEURON_MODELS  # local import: neurons does not need config
+        raise invalid(key or 'controller config', 'a mapping of ControllerConfig settings',
+                      overrides)
+    return asdict(from_mapping(ControllerConfig, overrides, base=base, key=key))
 
-    if config['common']['dtype'] not in DTYPES:
-        raise ValueError(f'common.dtype: expected one of {", ".join(DTYPES)}, got '
-                         f'{config["common"]["dtype"]!r}')
-    model = config['snn']['neuron_model']
-    if model not in NEURON_MODELS:
-        raise ValueError(
-            f'snn.neuron_model: unknown model {model!r} (expected one of: '
-            f'{", ".join(sorted(NEURON_MODELS))})')
-    return config
+
+def _file_config(path: str | Path | None = None) -> ControllerConfig:
+    path = default_config_path() if path is None else Path(path)
+    if path is None:
+        return ControllerConfig()
+    return load_file(ControllerConfig, path)
 
 
 def load_config(path: str | Path | None = None) -> dict:
-    """Read ``controllers.yaml`` (``path`` or :func:`default_config_path`) with safe_load.
+    """``controllers.yaml`` (``path`` or :func:`default_config_path`) over the defaults.
 
-    A missing default file means the built-in :data:`DEFAULTS`. Raises ValueError (one
-    line) if the file is not valid YAML or fails validation.
+    A missing default file means the defaults. Raises ValueError (one line) if the file is
+    not valid YAML or fails validation.
     """
-    path = default_config_path() if path is None else Path(path)
-    if path is None:
-        return validate(None)
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except yaml.YAMLError as error:
-        message = str(error).replace('\n', ' ')
-        raise ValueError(f'{path}: not valid YAML ({message})') from None
-    try:
-        return validate(data or {})
-    except ValueError as error:
-        raise ValueError(f'{path}: {error}') from None
+    return asdict(_file_config(path))
 
 
-def effective_config(overrides: Mapping | None = None) -> dict:
+def effective_config(overrides: Mapping | None = None, *, key: str = '') -> dict:
     """controllers.yaml with ``overrides`` (same layout as the file) merged on top."""
-    return validate(overrides, base=load_config())
+    return validate(overrides, base=_file_config(), key=key)
 
 
 def to_jsonable(value: Any) -> Any:
