@@ -94,15 +94,15 @@ def test_control_step_must_be_a_whole_multiple_of_the_physics_step():
         load_sim_config(frame_skip=0)
     with pytest.raises(ConfigError, match='unknown key'):
         load_sim_config(frame_skips=2)
-    with pytest.raises(ConfigError, match='must be int'):
+    with pytest.raises(ConfigError, match='frame_skip: expected int'):
         load_sim_config(frame_skip=2.5)
 
 
 @pytest.mark.parametrize('name', ['leg_stiffness_nm_per_rad', 'leg_damping_nms_per_rad'])
 @pytest.mark.parametrize('value', [-1.0, float('nan'), float('inf')])
 def test_leg_compliance_must_be_finite_and_not_negative(name, value):
-    assert load_sim_config(**{name: 0.0}).validate()  # 0: a limp (or undamped) leg
-    with pytest.raises(ConfigError, match=f'{name} must be a finite number >= 0'):
+    assert getattr(load_sim_config(**{name: 0.0}), name) == 0.0  # a limp (or undamped) leg
+    with pytest.raises(ConfigError, match=f'{name}: expected a finite number >= 0'):
         load_sim_config(**{name: value})
 
 
