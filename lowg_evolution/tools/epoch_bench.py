@@ -50,6 +50,17 @@ class FirstCallEvaluator(BatchEvaluator):
         return super().evaluate(genomes, seeds)
 
 
+def timed_evaluator_factory(timed: TimedMakeVec):
+    """An ``Evolution(evaluator_factory=...)``: the default evaluator's settings, its envs
+    made by ``timed``, the first call kept (:class:`FirstCallEvaluator`)."""
+    def factory(task, policy, cfg):
+        return FirstCallEvaluator(task, policy, threads=cfg.threads,
+                                  reset_noise_scale=cfg.reset_noise_scale, steps=cfg.steps,
+                                  env_factory=timed)
+
+    return factory
+
+
 def same_episode_physics_limit(config, policy, genomes, seeds, threads: int) -> float:
     """``threads`` x the one-thread physics rate of the episodes of ``genomes`` on
     ``seeds`` (the first generation's), in env steps/s."""
@@ -76,14 +87,9 @@ def main(argv=None) -> int:
                              algo=args.algo, arch=args.arch, generations=args.generations,
                              threads=args.threads)
     timed = TimedMakeVec()
-
-    def timed_evaluator(task, policy, cfg):
-        return FirstCallEvaluator(task, policy, threads=cfg.threads,
-                                  reset_noise_scale=cfg.reset_noise_scale, steps=cfg.steps,
-                                  env_factory=timed)
-
     with tempfile.TemporaryDirectory() as out:
-        evolution = Evolution(config, out, force=True, evaluator_factory=timed_evaluator)
+        evolution = Evolution(config, out, force=True,
+                              evaluator_factory=timed_evaluator_factory(timed))
         t0 = time.perf_counter()
         evolution.run(progress=False)
         physics_share = timed.seconds / (time.perf_counter() - t0)
