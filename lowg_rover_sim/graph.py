@@ -44,11 +44,15 @@ def sim_command(task: str, mode: str = 'lockstep', *, seed: int | None = None,
     return _in_namespace(argv if autostart else argv + ['--no-autostart'], namespace)
 
 
-def controller_command(genome: str | os.PathLike, namespace: str | None = None) -> list[str]:
+def controller_command(genome: str | os.PathLike, namespace: str | None = None, *,
+                       input_pairing: str = 'exact') -> list[str]:
     """The command line that starts the controller node with ``genome`` (in
-    ``namespace``, where it talks to the sim of that namespace)."""
+    ``namespace``, where it talks to the sim of that namespace). ``input_pairing``:
+    ``exact`` (one command per sim step, by stamp: what lockstep evaluation needs for the
+    headless bits) or ``realtime`` (the controller's own control loop, as on a rover)."""
     return _in_namespace([sys.executable, '-m', 'lowg_snn_controller.controller_node',
-                          '--genome', str(genome)], namespace)
+                          '--genome', str(genome),
+                          '--ros-args', '-p', f'input_pairing:={input_pairing}'], namespace)
 
 
 def clean_shared_memory() -> bool:
