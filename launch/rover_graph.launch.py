@@ -17,7 +17,7 @@ its own.
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess
 from launch.conditions import IfCondition, UnlessCondition
-from launch.substitutions import LaunchConfiguration
+from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
@@ -49,7 +49,11 @@ def generate_launch_description():
              condition=IfCondition(evolve)),
         Node(package='lowg_snn_controller', executable='controller', name='lowg_controller',
              output='screen',
-             parameters=[{'genome_path': LaunchConfiguration('genome')}]),
+             parameters=[{'genome_path': LaunchConfiguration('genome'),
+                          # a lockstep sim needs one command per step, paired by stamp
+                          'input_pairing': PythonExpression([
+                              "'exact' if '", evolve, "' == 'true' or '",
+                              LaunchConfiguration('mode'), "' == 'lockstep' else 'realtime'"])}]),
         ExecuteProcess(
             cmd=['ros2', 'run', 'lowg_evolution', 'evolve', '--graph', '--attach',
                  '--task', task, '--out', LaunchConfiguration('out'),
