@@ -13,14 +13,30 @@ population after selection (GA, DE) or of the generation's samples (NES, CMA-ES,
 population is a single centre), the evaluations and environment steps so far, the wall
 time and, at epoch ends, the re-tested best.
 
-After every generation ``best.npz``, ``history.csv`` and ``checkpoint.npz`` are rewritten
-atomically; ``resume`` continues from the checkpoint and ends with the same best genome,
-bit for bit, as an uninterrupted run (every random draw comes from the run seed).
+``population_fitness.npz`` holds the fitness of every individual of every generation
+(thesis Figs 26, 31, 35: the initial populations' distributions): ``generation`` (G,)
+int64, the generation numbers 0 .. G-1, and ``fitness`` (G, P) float64, row g the fitness
+the optimizer was told for the P individuals it asked in generation g (row 0: the initial
+population; GA: the elites with their known fitness, then the new mutants; DE: the trial
+vectors; NES, CMA-ES: the generation's samples), NaN where an individual got no fitness
+(a failed evaluation). Read it with ``np.load(path, allow_pickle=False)``.
+
+A checkpoint of generation 0 is written before the first evaluation; after every
+generation ``best.npz``, ``history.csv``, ``population_fitness.npz`` and
+``checkpoint.npz`` are rewritten atomically. ``resume`` continues from the checkpoint
+(after an interrupt at any moment, generation 0 included) and ends with the same files,
+bit for bit, as an uninterrupted run (every random draw comes from the run seed); it
+first rewrites from the checkpoint any of ``best.npz``, ``history.csv``,
+``population_fitness.npz`` and ``config.yaml`` that is missing or damaged.
+
+A directory that holds files and no run of this tool's is never touched without
+``force``.
 """
 from dataclasses import dataclass
 import json
 from pathlib import Path
 import time
+import zipfile
 
 import numpy as np
 
@@ -29,18 +45,28 @@ from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
 from lowg_evolution.plots import plot_fitness
 from lowg_evolution.run_config import RunConfig
 from lowg_evolution.run_files import (
+    HISTORY_COLUMNS,
     history_from_arrays,
+    history_text,
     history_to_arrays,
+    npz_holds,
     save_npz_atomic,
     write_config,
     write_history,
     write_json,
+    write_population_fitness,
 )
 from lowg_rover_sim.tasks import make_task
-from lowg_snn_controller import make_policy, save_genome
+from lowg_snn_controller import load_genome, make_policy, save_genome
 
 CHECKPOINT_VERSION = 1
 PURPOSE_EVALUATION, PURPOSE_RETEST, PURPOSE_FINAL = 0, 1, 2
+# What a run writes in its directory (config.yaml apart).
+RUN_FILES = ('checkpoint.npz', 'best.npz', 'history.csv', 'population_fitness.npz',
+             'final.json', 'fitness.png')
+CHECKPOINT_KEYS = ('version', 'config', 'generation', 'epoch_best', 'evaluations',
+                   'env_steps', 'stopped_early',
+                   *(f'history/{k}' for k in HISTORY_COLUMNS))
 
 
 class RunDirError(ValueError):
@@ -63,6 +89,92 @@ def _finite_stats(values: np.ndarray) -> dict:
                 'std': float('nan')}
     return {'best': float(finite.max()), 'mean': float(finite.mean()),
             'median': float(np.median(finite)), 'std': float(finite.std())}
+
+
+def _genome_fitness(fitness: float) -> float:
+    """The fitness stored in best.npz (a genome file needs a finite one)."""
+    return float(fitness) if np.isfinite(fitness) else float(np.finfo(np.float64).min)
+
+
+def _check_usable_dir(out_dir: Path) -> None:
+    """Refuse an ``out_dir`` that is a file or lies below one, in one line."""
+    for path in (out_dir, *out_dir.parents):
+        if path.exists():
+            if not path.is_dir():
+                what = 'is' if path == out_dir else f'lies below {path}, which is'
+                raise RunDirError(f'--out {out_dir} {what} a file, not a directory')
+            return
+
+
+def _read_mapping(path: Path) -> dict | None:
+    """A YAML file's mapping, or None when it is unreadable or holds something else."""
+    import yaml
+
+    try:
+        with open(path, encoding='utf-8') as stream:
+            data = yaml.safe_load(stream)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def read_checkpoint(path: Path) -> dict:
+    """The arrays of a checkpoint, refusing anything else with one line (RunDirError)."""
+    path = Path(path)
+    if not zipfile.is_zipfile(path):
+        raise RunDirError(f'{path} is not a checkpoint: not an npz (zip) archive (a '
+                          'truncated file, or not written by lowg-evolve)')
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            data = {k: archive[k] for k in archive.files}
+    except ValueError as error:
+        if 'allow_pickle' in str(error) or 'Object arrays' in str(error):
+            raise RunDirError(f'{path}: holds object (pickled) arrays, expected plain '
+                              'arrays written by lowg-evolve') from None
+        raise RunDirError(f'cannot read checkpoint {path}: {error}') from None
+    except Exception as error:  # noqa: BLE001 - a damaged archive fails in many ways
+        message = str(error).replace('\n', ' ')
+        raise RunDirError(f'cannot read checkpoint {path}: {message}') from None
+    missing = [k for k in CHECKPOINT_KEYS if k not in data]
+    if missing:
+        raise RunDirError(f'{path} is missing {", ".join(missing)}: not a complete '
+                          'checkpoint of lowg-evolve')
+    if not any(k.startswith('opt/') for k in data):
+        raise RunDirError(f'{path} holds no optimizer state: not a checkpoint of lowg-evolve')
+    if data['version'].shape != () or int(data['version']) != CHECKPOINT_VERSION:
+        raise RunDirError(f'{path}: unknown checkpoint version, expected {CHECKPOINT_VERSION}')
+    return data
+
+
+def saved_config(path: Path) -> dict | None:
+    """The run settings stored in a checkpoint, or None if it is not a readable one."""
+    try:
+        saved = json.loads(str(read_checkpoint(path)['config']))
+    except (RunDirError, ValueError):
+        return None
+    return saved if isinstance(saved, dict) else None
+
+
+def saved_settings(out_dir: Path) -> dict | None:
+    """The settings of the run in ``out_dir``: its checkpoint's (what its state matches),
+    else its config.yaml's; None when it has neither."""
+    out_dir = Path(out_dir)
+    saved = saved_config(out_dir / 'checkpoint.npz') \
+        if (out_dir / 'checkpoint.npz').is_file() else None
+    if saved is None and (out_dir / 'config.yaml').is_file():
+        saved = _read_mapping(out_dir / 'config.yaml')
+        if saved is None:
+            raise RunDirError(f'{out_dir / "config.yaml"} is not a mapping of run settings')
+    return saved
+
+
+def _saved_fitness_rows(data: dict, generations: int, width: int):
+    """The per-individual fitness rows of a checkpoint (NaN rows for a checkpoint written
+    before they were saved)."""
+    table = data.get('population/fitness')
+    if table is None or table.shape != (generations, width):
+        table = np.full((generations, width), np.nan)
+    return [np.array(row, dtype=np.float64) for row in table]
 
 
 class Evolution:
@@ -92,54 +204,131 @@ class Evolution:
 
     def _prepare_dir(self, resume: bool, force: bool) -> None:
         self.resume_from = None
-        if self.out_dir.exists() and not self.out_dir.is_dir():
-            raise RunDirError(f'{self.out_dir} exists and is not a directory')
-        existing = self.out_dir / 'config.yaml'
+        _check_usable_dir(self.out_dir)
+        present = [name for name in ('config.yaml', *RUN_FILES)
+                   if (self.out_dir / name).exists()]
         if resume:
-            if not self.checkpoint_path.is_file():
-                raise RunDirError(f'nothing to resume: {self.checkpoint_path} does not exist')
-            self.resume_from = self._load_checkpoint()
-            return
-        if existing.exists() and not force:
-            import yaml
-
-            with open(existing, encoding='utf-8') as stream:
-                previous = yaml.safe_load(stream) or {}
-            same = {k: v for k, v in previous.items() if k != 'threads'} == \
-                {k: v for k, v in self.config.to_dict().items() if k != 'threads'}
-            what = 'the same configuration' if same else 'a different configuration'
-            raise RunDirError(f'{self.out_dir} already holds a run with {what}; '
-                              'use --resume to continue it or --force to overwrite it')
-        self.out_dir.mkdir(parents=True, exist_ok=True)
-        for name in ('checkpoint.npz', 'best.npz', 'history.csv', 'final.json', 'fitness.png'):
+            if self.checkpoint_path.is_file():
+                self.resume_from = self._load_checkpoint()
+                return
+            if present == ['config.yaml']:
+                return  # stopped before its first checkpoint: nothing done, start it again
+            if not present:
+                raise RunDirError(f'nothing to resume: {self.out_dir} holds no run')
+            raise RunDirError(f'cannot resume {self.out_dir}: its checkpoint.npz is missing '
+                              '(the run state); start the run again in another --out')
+        if present and not force:
+            raise RunDirError(self._occupied_message(present))
+        try:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            raise RunDirError(f'cannot create run directory {self.out_dir}: '
+                              f'{error.strerror}') from None
+        for name in RUN_FILES:  # only with force (or when there is none)
             (self.out_dir / name).unlink(missing_ok=True)
 
+    def _occupied_message(self, present: list[str]) -> str:
+        """Why ``out_dir`` (holding ``present``) is not started over without --force."""
+        out = self.out_dir
+        if 'config.yaml' in present:
+            previous = _read_mapping(out / 'config.yaml')
+            if previous is None:
+                return (f'{out} holds a config.yaml that is not a run configuration; '
+                        'choose another --out, or --force to replace it')
+            same = ({k: v for k, v in previous.items() if k != 'threads'}
+                    == {k: v for k, v in self.config.to_dict().items() if k != 'threads'})
+            what = 'the same configuration' if same else 'a different configuration'
+            return (f'{out} already holds a run with {what}; '
+                    'use --resume to continue it or --force to overwrite it')
+        if 'checkpoint.npz' in present and saved_config(self.checkpoint_path) is not None:
+            return (f'{out} holds a lowg-evolve run (checkpoint.npz) without its '
+                    'config.yaml; use --resume to continue it or --force to overwrite it')
+        return (f'{out} holds {", ".join(present)}, not written by a lowg-evolve run here '
+                '(no config.yaml, no checkpoint of a run); choose another --out, or --force '
+                'to replace them')
+
     def _load_checkpoint(self) -> dict:
+        path = self.checkpoint_path
+        data = read_checkpoint(path)
         try:
-            with np.load(self.checkpoint_path, allow_pickle=False) as archive:
-                data = {k: archive[k] for k in archive.files}
-        except Exception as error:  # noqa: BLE001 - any unreadable file is refused the same
-            raise RunDirError(f'cannot read checkpoint {self.checkpoint_path}: {error}') from None
-        if int(data.get('version', -1)) != CHECKPOINT_VERSION:
-            raise RunDirError(f'{self.checkpoint_path}: unknown checkpoint version')
-        saved = json.loads(str(data['config']))
+            saved = json.loads(str(data['config']))
+            if not isinstance(saved, dict):
+                raise ValueError('not a mapping')
+        except ValueError as error:
+            raise RunDirError(f'{path}: its config entry is not a run configuration '
+                              f'({error})') from None
         identity = self.config.identity()
         saved_identity = {k: v for k, v in saved.items() if k not in ('threads', 'generations')}
         if saved_identity != identity:
-            diff = sorted(k for k in identity if identity.get(k) != saved_identity.get(k))
+            diff = sorted(k for k in set(identity) | set(saved_identity)
+                          if identity.get(k) != saved_identity.get(k))
             raise RunDirError(f'cannot resume {self.out_dir}: its configuration differs in '
-                              f'{", ".join(diff)}; use --force to start over')
+                              f'{", ".join(diff)}; resume without the settings that differ, '
+                              'or start a new run in another --out')
+        try:
+            self.optimizer.load_state_dict({k[4:]: v for k, v in data.items()
+                                            if k.startswith('opt/')})
+        except (ValueError, KeyError) as error:
+            raise RunDirError(f'{path}: the optimizer state does not load: {error}') from None
         return data
 
     def _write_checkpoint(self, optimizer, generation: int, rows: list[dict],
                           epoch_best: float, evaluations: int, env_steps: int,
-                          stopped: bool) -> None:
+                          stopped: bool, fitness_rows: list[np.ndarray]) -> None:
         state = {f'opt/{k}': v for k, v in optimizer.state_dict().items()}
         save_npz_atomic(self.checkpoint_path, version=np.array(CHECKPOINT_VERSION),
                         config=np.array(json.dumps(self.config.to_dict())),
                         generation=np.array(generation), epoch_best=np.array(epoch_best),
                         evaluations=np.array(evaluations), env_steps=np.array(env_steps),
-                        stopped_early=np.array(stopped), **history_to_arrays(rows), **state)
+                        stopped_early=np.array(stopped),
+                        **{'population/fitness': self._fitness_table(fitness_rows)},
+                        **history_to_arrays(rows), **state)
+
+    def _fitness_table(self, fitness_rows: list[np.ndarray]) -> np.ndarray:
+        width = self.config.population
+        if not fitness_rows:
+            return np.zeros((0, width), dtype=np.float64)
+        return np.array(fitness_rows, dtype=np.float64).reshape(len(fitness_rows), width)
+
+    def _write_population_fitness(self, fitness_rows: list[np.ndarray]) -> None:
+        write_population_fitness(self.out_dir / 'population_fitness.npz',
+                                 self._fitness_table(fitness_rows))
+
+    def _restore_files(self, rows: list[dict], fitness_rows: list[np.ndarray]) -> list[str]:
+        """Rewrite what the checkpoint rebuilds and the directory lacks or holds damaged;
+        return the names rewritten."""
+        repaired = []
+        history = self.out_dir / 'history.csv'
+        try:
+            intact = history.read_text(encoding='utf-8') == history_text(rows)
+        except (OSError, UnicodeDecodeError):
+            intact = False
+        if not intact:
+            write_history(history, rows)
+            repaired.append('history.csv')
+        table = self._fitness_table(fitness_rows)
+        if not npz_holds(self.out_dir / 'population_fitness.npz',
+                         {'generation': np.arange(len(table), dtype=np.int64),
+                          'fitness': table}):
+            write_population_fitness(self.out_dir / 'population_fitness.npz', table)
+            repaired.append('population_fitness.npz')
+        if self.optimizer.generation > 0:
+            genome, fitness = self.optimizer.best
+            try:
+                record = load_genome(self.out_dir / 'best.npz')
+                intact = (np.array_equal(record.genome, genome)
+                          and record.fitness == _genome_fitness(fitness)
+                          and record.task == self.config.task)
+            except ValueError:
+                intact = False
+            if not intact:
+                self._save_best(genome, fitness)
+                repaired.append('best.npz')
+        if not (self.out_dir / 'config.yaml').is_file():
+            repaired.append('config.yaml')  # written by run() in any case
+        if repaired and rows:
+            self._plot(rows)
+        return repaired
 
     # -- the protocol --------------------------------------------------------------------
     def _make_optimizer(self):
@@ -148,22 +337,28 @@ class Evolution:
         return optimizers.make(cfg.algo, self.policy.genome_size, cfg.population,
                                seed=cfg.seed, initial_population=init, **cfg.hyper)
 
-    def run(self, progress: bool = True) -> RunResult:
+    def run(self, progress: bool = True, should_stop=None) -> RunResult:
+        """Run (or continue) the protocol; ``should_stop()`` is asked after every
+        checkpointed generation and True raises KeyboardInterrupt there."""
         cfg = self.config
         optimizer = self.optimizer
-        rows, start, epoch_best = [], 0, -np.inf
+        rows, fitness_rows, start, epoch_best = [], [], 0, -np.inf
         evaluations = env_steps = 0
         stopped = False
-        if self.resume_from is not None:
+        self.repaired = []
+        if self.resume_from is not None:  # the optimizer state is loaded already
             data = self.resume_from
-            optimizer.load_state_dict({k[4:]: v for k, v in data.items()
-                                       if k.startswith('opt/')})
             rows = history_from_arrays(data)
             start = int(data['generation'])
             epoch_best = float(data['epoch_best'])
             evaluations, env_steps = int(data['evaluations']), int(data['env_steps'])
             stopped = bool(data['stopped_early'])
+            fitness_rows = list(_saved_fitness_rows(data, start, cfg.population))
+            self.repaired = self._restore_files(rows, fitness_rows)
         write_config(self.out_dir / 'config.yaml', cfg.to_dict())
+        if self.resume_from is None:  # generation 0's state: a Ctrl-C from here resumes
+            self._write_checkpoint(optimizer, 0, rows, epoch_best, evaluations, env_steps,
+                                   stopped, fitness_rows)
         evaluator = self.evaluator_factory(cfg.task, self.policy, cfg)
         self.evaluator = evaluator
         bar = None
@@ -187,6 +382,7 @@ class Evolution:
                     evaluations += int(new.sum())
                     env_steps += result.env_steps
                 optimizer.tell(fitness)
+                fitness_rows.append(fitness.copy())
                 genomes, current = optimizer.current()
                 retest_seeds = episode_seeds(cfg.seed, generation, cfg.retest_episodes,
                                              PURPOSE_RETEST)
@@ -219,11 +415,14 @@ class Evolution:
                 rows.append(row)
                 self._save_best(best_genome, best_fitness)
                 write_history(self.out_dir / 'history.csv', rows)
+                self._write_population_fitness(fitness_rows)
                 self._write_checkpoint(optimizer, generation + 1, rows, epoch_best,
-                                       evaluations, env_steps, stopped)
+                                       evaluations, env_steps, stopped, fitness_rows)
                 if retest_best != '' or generation + 1 == cfg.generations or generation % 10 == 0:
                     self._plot(rows)
                 generation += 1
+                if should_stop is not None and should_stop():
+                    raise KeyboardInterrupt
                 if bar is not None:
                     bar.set_postfix(best=f'{row["best"]:.1f}', mean=f'{row["mean"]:.1f}',
                                     leader=f'{best_fitness:.1f}')
@@ -238,8 +437,13 @@ class Evolution:
         return RunResult(self.out_dir, len(rows), float(best_fitness), final, stopped)
 
     def _save_best(self, genome: np.ndarray, fitness: float) -> None:
-        save_genome(self.out_dir / 'best.npz', genome, self.policy.description(),
-                    self.config.task, float(fitness) if np.isfinite(fitness) else float('-inf'))
+        path = self.out_dir / 'best.npz'
+        try:
+            save_genome(path, genome, self.policy.description(), self.config.task,
+                        _genome_fitness(fitness))
+        except OSError as error:
+            raise OSError(error.errno, f'cannot write {path}: {error.strerror or error}') \
+                from None
 
     def _plot(self, rows: list[dict]) -> None:
         cfg = self.config

@@ -6,9 +6,11 @@ e.g. ``config/evolve_thesis.yaml`` or ``config/evolve_quick.yaml``) and then the
 """
 import argparse
 from pathlib import Path
+import signal
 import sys
+import threading
 
-from lowg_evolution.evolution import Evolution
+from lowg_evolution.evolution import Evolution, saved_settings
 from lowg_evolution.run_config import ALGOS, ARCHS, load_run_config
 from lowg_rover_sim.cli import cli_errors, ros_args_stripped
 from lowg_rover_sim.tasks import TASKS
@@ -27,6 +29,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--seed', type=int)
     p.add_argument('--threads', type=int, help='physics threads (default: all cores)')
     p.add_argument('--steps', type=int, help="episode length cap (default: the task's)")
+    p.add_argument('--early-stop', dest='early_stop', action='store_true', default=None,
+                   help="stop when an epoch's re-test does not raise the best (overrides the "
+                   "config's early_stop)")
+    p.add_argument('--no-early-stop', dest='early_stop', action='store_false',
+                   help='run every generation asked for (overrides the config)')
     p.add_argument('--out', type=Path, default=Path('runs/latest'), help='run directory')
     p.add_argument('--resume', action='store_true',
                    help='continue the run in --out with its saved settings (flags given '
@@ -66,22 +73,64 @@ def main(argv=None) -> int:
         raise ValueError('--graphs needs --graph')
     if not 1 <= args.graphs <= 64:
         raise ValueError(f'--graphs must be in [1, 64], got {args.graphs}')
-    preset = args.config
-    if args.resume and preset is None and (args.out / 'config.yaml').is_file():
-        preset = args.out / 'config.yaml'  # continue with the run's own settings
-    config = load_run_config(preset, task=args.task, arch=args.arch, algo=args.algo,
-                             generations=args.generations, population=args.population,
-                             episodes=args.episodes, epoch=args.epoch, seed=args.seed,
-                             threads=args.threads, steps=args.steps)
+    if args.config is not None and args.config.is_dir():
+        raise ValueError(f'--config {args.config} is a directory, expected a YAML file of '
+                         'run settings')
+    flags = dict(task=args.task, arch=args.arch, algo=args.algo,
+                 generations=args.generations, population=args.population,
+                 episodes=args.episodes, epoch=args.epoch, seed=args.seed,
+                 threads=args.threads, steps=args.steps, early_stop=args.early_stop)
+    saved = saved_settings(args.out) if args.resume and args.config is None \
+        and args.out.is_dir() else None
+    if saved is not None:  # continue with the run's own settings, flags over them
+        config = load_run_config(None, **{**saved, **{k: v for k, v in flags.items()
+                                                       if v is not None}})
+    else:
+        config = load_run_config(args.config, **flags)
+    try:
+        return _run(args, config)
+    except OSError as error:  # a full disk, a file that vanished: one line, no traceback
+        if isinstance(error, (FileNotFoundError, PermissionError)):
+            raise
+        print(f'lowg-evolve: error: {error}', file=sys.stderr)
+        return 1
+
+
+class _CtrlC:
+    """SIGINT raises KeyboardInterrupt and is remembered: one that Python swallows (it
+    lands in a finalizer, 'Exception ignored in ...') still stops the run after the
+    generation under way."""
+
+    def __init__(self):
+        self.requested = False
+
+    def __call__(self, signum, frame):
+        self.requested = True
+        raise KeyboardInterrupt
+
+
+def _run(args, config) -> int:
     evolution = Evolution(config, args.out, resume=args.resume, force=args.force,
                           evaluator_factory=(graph_factory(args.attach, args.graphs)
                                              if args.graph else None))
+    ctrl_c = _CtrlC()
+    previous = signal.getsignal(signal.SIGINT) \
+        if threading.current_thread() is threading.main_thread() else None
+    if previous is signal.default_int_handler:  # not where SIGINT is ignored or handled
+        signal.signal(signal.SIGINT, ctrl_c)
     try:
-        result = evolution.run(progress=not args.no_progress)
+        result = evolution.run(progress=not args.no_progress,
+                               should_stop=lambda: ctrl_c.requested)
     except KeyboardInterrupt:
         print(f'\nstopped; the last finished generation is checkpointed in {args.out}. '
               f'Continue with: lowg-evolve --out {args.out} --resume', file=sys.stderr)
         return 130
+    finally:
+        if previous is signal.default_int_handler:
+            signal.signal(signal.SIGINT, previous)
+    if evolution.repaired:
+        print(f'repaired from the checkpoint: {", ".join(evolution.repaired)}',
+              file=sys.stderr)
     final = result.final
     print(f'{result.generations_done} generations; best fitness {result.best_fitness:.2f}'
           + (' (stopped early: an epoch did not improve)' if result.stopped_early else ''))

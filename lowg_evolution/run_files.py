@@ -1,8 +1,13 @@
 """The files of a run directory, each written atomically (write, fsync, rename).
 
 ``history.csv`` (one row per generation), ``best.npz`` (the genome file),
-``checkpoint.npz`` (optimizer and run state, no pickles), ``config.yaml`` (the effective
+``checkpoint.npz`` (optimizer and run state, no pickles), ``population_fitness.npz``
+(every individual's fitness per generation: ``generation`` (G,) int64, ``fitness`` (G, P)
+float64; see ``lowg_evolution.evolution``), ``config.yaml`` (the effective
 configuration), ``fitness.png`` and ``final.json``.
+
+A write that fails (a full disk, say) raises an OSError whose message names the file
+and leaves the previous version of the file as it was.
 """
 import csv
 import io
@@ -21,6 +26,13 @@ HISTORY_COLUMNS = ('generation', 'best', 'mean', 'median', 'std', 'evaluations',
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` so that a crash leaves either the old or the new file."""
     path = Path(path)
+    try:
+        _write_then_rename(path, data)
+    except OSError as error:
+        raise OSError(error.errno, f'cannot write {path}: {error.strerror or error}') from None
+
+
+def _write_then_rename(path: Path, data: bytes) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.tmp', dir=path.parent)
     try:
         with os.fdopen(fd, 'wb') as stream:
@@ -47,13 +59,39 @@ def save_npz_atomic(path: Path, **arrays) -> None:
     atomic_write_bytes(path, buffer.getvalue())
 
 
-def write_history(path: Path, rows: list[dict]) -> None:
+def history_text(rows: list[dict]) -> str:
+    """The text of ``history.csv`` for ``rows``."""
     out = io.StringIO()
     writer = csv.DictWriter(out, fieldnames=HISTORY_COLUMNS, lineterminator='\n')
     writer.writeheader()
     for row in rows:
         writer.writerow({k: row.get(k, '') for k in HISTORY_COLUMNS})
-    atomic_write_text(path, out.getvalue())
+    return out.getvalue()
+
+
+def write_history(path: Path, rows: list[dict]) -> None:
+    atomic_write_text(path, history_text(rows))
+
+
+def write_population_fitness(path: Path, fitness: np.ndarray) -> None:
+    """``population_fitness.npz``: ``generation`` (G,) int64 and ``fitness`` (G, P)."""
+    fitness = np.asarray(fitness, dtype=np.float64)
+    save_npz_atomic(path, generation=np.arange(fitness.shape[0], dtype=np.int64),
+                    fitness=fitness)
+
+
+def npz_holds(path: Path, arrays: dict) -> bool:
+    """Whether ``path`` is a readable npz holding exactly ``arrays`` (bits, dtypes, NaN)."""
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            if sorted(archive.files) != sorted(arrays):
+                return False
+            return all(archive[k].dtype == np.asarray(v).dtype
+                       and archive[k].shape == np.asarray(v).shape
+                       and archive[k].tobytes() == np.asarray(v).tobytes()
+                       for k, v in arrays.items())
+    except Exception:  # noqa: BLE001 - missing, truncated or foreign: not intact
+        return False
 
 
 def write_config(path: Path, config: dict) -> None:
