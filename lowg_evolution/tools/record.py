@@ -8,6 +8,11 @@ The gait runs in a one-environment vector env (``make_vec(task, 1, autoreset=Fal
 runs it; the motors get ``task.action_to_effort(action)``. Recording stops after
 ``--steps`` control steps or when the episode ends. The bag's contents are described in
 :mod:`lowg_rover_sim.bag`. The last line printed is a one-line summary.
+
+A tool on top (``lowg_evolution.tools``): it drives the simulator with a controller, so it
+knows both; the bag format and the telemetry it records are the simulator's own
+(:mod:`lowg_rover_sim.bag`, :mod:`lowg_rover_sim.telemetry`). The executable stays
+``ros2 run lowg_rover_sim record``.
 """
 import argparse
 from dataclasses import dataclass

@@ -17,6 +17,10 @@ OpenGL: rendering is offscreen through ``MUJOCO_GL`` (``egl`` by default, then
 ``osmesa``). When the backend of this process cannot make a context, the other ones are
 probed in a subprocess and the command re-runs itself with the first that works; if none
 does, it says so in one line (``make render-deps`` installs the system libraries).
+
+A tool on top (``lowg_evolution.tools``): from a genome it runs a controller in the
+simulator (as ``lowg-record``); from a bag it needs only the simulator (the bag reader
+and the model). The executable stays ``ros2 run lowg_rover_sim render``.
 """
 import os
 
