@@ -249,8 +249,9 @@ class RayEvaluator:
     blocks per worker and evaluation (more balance faster and slower nodes, and lose less
     to a fault; fewer make bigger batches). ``max_slice_retries``: how often one slice may
     lose its worker before the evaluation fails. ``on_submit(evaluator, slice_index,
-    worker_pid)``: called after each slice is handed out (progress, fault tests).
-    Counters: ``retried_slices``, ``bytes_shipped`` (genomes, seeds and results).
+    worker_pid, worker_node_id)``: called after each slice is handed out (fault tests).
+    Counters: ``evaluations`` (calls of evaluate), ``retried_slices``, ``bytes_shipped``
+    (genomes, seeds and results).
     """
 
     def __init__(self, task: str, policy, session: RaySession, *, own_session: bool = False,
@@ -267,8 +268,7 @@ class RayEvaluator:
         self.slice_timeout_s = float(slice_timeout_s)
         self.on_submit = on_submit
         self.progress = progress
-        self.retried_slices = 0
-        self.bytes_shipped = 0
+        self.evaluations = self.retried_slices = self.bytes_shipped = 0
         self._workers = {}    # actor -> (pid, node id), those ready
         self._starting = {}   # ready ref -> actor, asked for and not yet ready
         self._closed = False
@@ -351,6 +351,7 @@ class RayEvaluator:
         """Every genome of ``genomes (P, G)`` on the episodes ``seeds (E,)``: the same
         EpisodeResults, bit for bit, as ``BatchEvaluator.evaluate``."""
         ray = self.ray
+        self.evaluations += 1
         genomes = np.atleast_2d(np.asarray(genomes, dtype=np.float64))
         seeds = np.asarray(seeds, dtype=np.int64).ravel()
         P, E = genomes.shape[0], seeds.size
@@ -371,7 +372,7 @@ class RayEvaluator:
                 self.bytes_shipped += block_genomes.nbytes + block_seeds.nbytes
                 in_flight[actor.evaluate.remote(block_genomes, block_seeds)] = index, actor
                 if self.on_submit is not None:
-                    self.on_submit(self, index, self._workers[actor][0])
+                    self.on_submit(self, index, *self._workers[actor])
             if not in_flight and not self._starting:
                 raise RayClusterError('no Ray worker is left and none can be started '
                                       f'({lost_workers} lost in this evaluation)')
