@@ -78,7 +78,7 @@ def test_installed_executable_runs_from_the_install(colcon_install, name, tmp_pa
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert f'lowg-{name}' in done.stdout
-    where = subprocess.run([sys.executable, '-c', f'import lowg_rover_sim.{name} as m; '
+    where = subprocess.run([sys.executable, '-c', f'import lowg_evolution.tools.{name} as m; '
                             'print(m.__file__)'], cwd=tmp_path, env=env,
                            capture_output=True, text=True, timeout=120)
     assert Path(where.stdout.strip()).is_relative_to(site), where.stdout + where.stderr
