@@ -2,30 +2,31 @@
 :func:`.layers.linear`, :func:`.layers.spike_linear` and :meth:`.policy.Policy.step`.
 
 Each is one pass doing what NumPy would do in two or three (and with a ``(P, 1, N)``
-bias read in place, where NumPy's broadcast add is slow), with the same IEEE operations,
-so the same bits. Imported on first use (``layers.dense_kernels()``), so that the package
-imports without numba; module level, so that numba's on-disk cache finds them.
+bias read in place, where NumPy's broadcast add is slow), with the same IEEE operations
+as the NumPy expression in its docstring, so the same bits (tested against it). Module
+level, so that numba's on-disk cache finds them again in the next process.
 """
 import numba
 import numpy as np
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
-def add_bias(out, bias, relu, zero):
-    """``out += bias``, then ``out = maximum(out, 0)`` if ``relu``, in place.
+def add_bias(out, bias, relu):
+    """``out += bias``, then ``out = np.maximum(out, 0)`` if ``relu``, in place.
 
-    ``out (P, E, N)``; ``bias (P, 1, N)`` or ``(P, E, N)`` of ``out``'s dtype; ``zero``:
-    ``[0]`` in that dtype. The maximum is NumPy's: NaN stays NaN and -0.0 becomes 0.0.
+    ``out (P, E, N)``; ``bias (P, 1, N)`` or ``(P, E, N)`` of ``out``'s dtype. The maximum
+    is NumPy's: NaN stays NaN and -0.0 becomes 0.0.
     """
     population, episodes, size = out.shape
     per_row = bias.shape[1] > 1
+    zero = np.zeros(1, out.dtype)[0]  # a literal 0.0 would make it float64
     for p in range(population):
         for e in range(episodes):
             row, b = out[p, e], bias[p, e if per_row else 0]
             if relu:
                 for j in range(size):
                     v = row[j] + b[j]
-                    row[j] = v if (v > zero[0] or v != v) else zero[0]
+                    row[j] = v if (v > zero or v != v) else zero
             else:
                 for j in range(size):
                     row[j] += b[j]
@@ -64,15 +65,13 @@ def spike_current(weight, fired, count, total):
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
-def spike_sum(sa, sb, sc, weight, out):
-    """``out = concat(sa, sb, sc) @ weight`` for bool spikes ``(P, E, K_i)``: the weight rows
-    of the inputs that spiked, added in input order (see :func:`.layers.spike_linear`)."""
-    population, episodes, ka = sa.shape
-    kb = sb.shape[2]
-    fired = np.empty(ka + kb + sc.shape[2] + 1, dtype=np.int64)
+def spike_sum(spikes, weight, out):
+    """``out = spikes @ weight`` for bool ``spikes (P, E, K)``, ``weight (P, K, N)``: the
+    weight rows of the inputs that spiked, added in input order (see
+    :func:`.layers.spike_linear`)."""
+    population, episodes, fan_in = spikes.shape
+    fired = np.empty(fan_in + 1, dtype=np.int64)
     for p in range(population):
         for e in range(episodes):
-            count = list_spikes(sa[p, e], 0, fired, 0)
-            count = list_spikes(sb[p, e], ka, fired, count)
-            count = list_spikes(sc[p, e], ka + kb, fired, count)
+            count = list_spikes(spikes[p, e], 0, fired, 0)
             spike_current(weight[p], fired, count, out[p, e])

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .compiled import constant, kernels
+from . import dense_kernels
 
 #: rows of every BLAS gemm call; 8 costs at most 7 padding rows (E = 15 -> 16, E = 1 -> 8)
 GEMM_BLOCK_ROWS = 8
@@ -43,9 +43,9 @@ def linear(x: np.ndarray, weight: np.ndarray, bias: np.ndarray | None = None, *,
         relu: apply the rectified linear unit after the bias.
 
     Returns:
-        New ``(P, E, N)`` array ``x @ weight + bias`` (``maximum(.., 0)`` if ``relu``). The
-        bias (and ReLU) are one compiled pass with numba, NumPy's operations otherwise:
-        the same bits.
+        New ``(P, E, N)`` array ``x @ weight + bias`` (``np.maximum(.., 0)`` if ``relu``);
+        the bias and the ReLU are one compiled pass (``dense_kernels.add_bias``) with
+        NumPy's bits.
 
     """
     population, episodes, fan_in = x.shape
@@ -56,20 +56,14 @@ def linear(x: np.ndarray, weight: np.ndarray, bias: np.ndarray | None = None, *,
     blocks = np.ascontiguousarray(x).reshape(
         population, episodes // GEMM_BLOCK_ROWS, GEMM_BLOCK_ROWS, fan_in)
     out = np.matmul(blocks, weight[:, None, :, :]).reshape(population, episodes, -1)
-    compiled = dense_kernels()
-    if bias is not None and compiled is not None and bias.dtype == out.dtype \
-            and bias.flags.c_contiguous and bias.ndim == 3 \
-            and bias.shape[1] in (1, episodes) and bias.shape[::2] == out.shape[::2]:
-        compiled.add_bias(out, bias, relu, constant(0.0, out.dtype))
-        return out
-    if bias is not None:
-        out += bias
-    return relu_(out) if relu else out
-
-
-def dense_kernels():
-    """The compiled passes of dense_kernels.py, or None without numba."""
-    return kernels('dense_kernels')
+    if bias is None:
+        return relu_(out) if relu else out
+    if not (bias.ndim == 3 and bias.shape[1] in (1, episodes)
+            and bias.shape[::2] == out.shape[::2]):
+        raise ValueError(f'linear: bias of shape {bias.shape}, expected '
+                         f'({population}, 1 or {episodes}, {out.shape[2]})')
+    dense_kernels.add_bias(out, np.ascontiguousarray(bias, dtype=out.dtype), relu)
+    return out
 
 
 def relu_(x: np.ndarray) -> np.ndarray:
@@ -98,26 +92,21 @@ def spike_linear(spikes: list[np.ndarray], weight: np.ndarray) -> np.ndarray:
     """``concat(spikes) @ weight`` for binary spike inputs (thesis 2.3.1: punctual spikes).
 
     Args:
-        spikes: one to three bool arrays ``(P, E, K_i)``, concatenated along the last axis.
+        spikes: bool arrays ``(P, E, K_i)``, concatenated along the last axis.
         weight: ``(P, sum K_i, N)`` float32 or float64 (the result's dtype).
 
     The current of a neuron is the sum of the weight rows of the inputs that spiked,
-    added in input order: with numba only those rows are read (spike rates are a few
-    percent, so this is several times faster than the dense product); without numba
-    numpy adds ``spike * row`` input by input in the same order (``1 * w`` and ``0 * w``
-    are exact, adding 0 changes nothing), so both give the same bits. A BLAS product
-    would not: float32 gemm sums in another order. Batch invariant either way.
+    added in input order (``dense_kernels.spike_sum``: only those rows are read; spike
+    rates are a few percent, so this is several times faster than the dense product).
+    Adding ``spike * row`` input by input gives the same bits (``1 * w`` and ``0 * w`` are
+    exact, adding 0 changes nothing); a BLAS product would not: float32 gemm sums in
+    another order. Batch invariant.
     """
-    compiled = dense_kernels()
-    if compiled is None or len(spikes) > 3:
-        inputs = np.concatenate(spikes, axis=2, dtype=weight.dtype)
-        out = np.zeros(inputs.shape[:2] + weight.shape[2:], dtype=weight.dtype)
-        for k in range(inputs.shape[2]):
-            out += inputs[:, :, k, None] * weight[:, None, k, :]
-        return out
-    population, episodes = spikes[0].shape[:2]
-    padded = list(spikes) + [np.zeros((population, episodes, 0), dtype=bool)] * (3 - len(spikes))
+    inputs = np.concatenate(spikes, axis=2, dtype=bool)
+    population, episodes, fan_in = inputs.shape
+    if weight.shape[:2] != (population, fan_in):
+        raise ValueError(f'spike_linear: weight of shape {weight.shape}, expected '
+                         f'({population}, {fan_in}, N)')
     out = np.empty((population, episodes, weight.shape[2]), dtype=weight.dtype)
-    compiled.spike_sum(*(np.ascontiguousarray(s, dtype=bool) for s in padded),
-           np.ascontiguousarray(weight), out)
+    dense_kernels.spike_sum(inputs, np.ascontiguousarray(weight), out)
     return out

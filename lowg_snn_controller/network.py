@@ -13,7 +13,6 @@ from __future__ import annotations
 import numpy as np
 
 from .genome import GenomeLayout
-from .layers import dense_kernels
 
 
 class Network:
@@ -31,8 +30,8 @@ class Network:
         #: 1-D blocks that :meth:`expand` materialises per episode row for NumPy's sake (the
         #: compiled bias pass of layers.linear reads biases as they are)
         self.row_vectors = frozenset(
-            b.name for b in self.layout.blocks if len(b.shape) == 1
-            and not (b.name.endswith('.bias') and dense_kernels() is not None))
+            b.name for b in self.layout.blocks
+            if len(b.shape) == 1 and not b.name.endswith('.bias'))
 
     def gene_blocks(self):
         """Ordered list of GeneBlock (the genome layout)."""

@@ -5,9 +5,8 @@ Three models share one interface, :class:`NeuronModel`, selected by name with
 
 * ``berland``    -- the Controller Model of Berland [2], the thesis default (2.3):
   memory ``m`` and adaptive threshold ``t``, only linear operations and a branch.
-  The update itself is :func:`berland_step`; with numba, compiled kernels
-  (``berland_kernels.py``) give the same bits, and a layer fed by spikes sums its input
-  weight rows and updates its neurons in one pass (:meth:`NeuronModel.step_from_spikes`).
+  The rule is :func:`berland_step` (the definition); its compiled form is
+  ``berland_kernels.update``, which the SNN's fused pass runs (the same bits, tested).
 * ``izhikevich`` -- Izhikevich's Simple Model [17] (2.3), explicit Euler integration.
 * ``lif``        -- a discrete leaky integrate-and-fire neuron (the "integrate and fire"
   behaviour of 2.3 without the adaptive threshold).
@@ -19,14 +18,11 @@ initialisation range. Spikes are punctual and binary (thesis 2.3.1, "Spike shape
 """
 from __future__ import annotations
 
-import importlib.util
 from typing import Mapping
 
 import numpy as np
 
-from .compiled import constant, kernels
 from .layers import spike_linear
-from .scratch import scratch
 
 State = dict[str, np.ndarray]
 Params = Mapping[str, np.ndarray]
@@ -36,7 +32,7 @@ def berland_step(m, t, current, a, b, c):
     """One step of Berland's Controller Model (thesis 2.3), elementwise.
 
     All arguments broadcast against each other (any shapes numpy can broadcast); the
-    result has the broadcast shape, float64. Exactly::
+    result has the broadcast shape. Exactly::
 
         m = m + current
         where m >= t (spike):  t = t + b * m;  m = 0
@@ -44,42 +40,24 @@ def berland_step(m, t, current, a, b, c):
         everywhere:            t = t + (c - t) * b / 2
 
     ``a`` is the memory decay, ``b`` the threshold adaptation rate, ``c`` the resting
-    threshold. The inputs are not modified. The arithmetic is in the inputs' float dtype
-    (float32 arrays give float32 results).
+    threshold. The inputs are not modified. The arithmetic is in the inputs' common float
+    dtype (``np.result_type(..., np.float32)``: float32 arrays give float32 results,
+    float64 or integer ones float64).
 
     Returns:
         ``(m, t, spikes)`` -- new memory, new threshold and the bool spike mask (the
         first branch).
 
     """
-    shape = np.broadcast_shapes(*(np.shape(x) for x in (m, t, current, a, b, c)))
     dtype = np.result_type(m, t, current, a, b, c, np.float32)
-    feed = np.add(m, current, out=scratch('berland.feed', shape, dtype))  # m + current
-    spikes = feed >= t
-    quiet = np.logical_not(spikes, out=scratch('berland.quiet', shape, bool))
-    # Branch-free form, exact for finite values (and much faster than np.where, which is
-    # slow on bool masks): with factor = 1 where spike and a elsewhere, feed * factor is the
-    # m that feeds the threshold (m where spike, a * m elsewhere; x * 1 == x), and
-    # feed * factor * quiet is the new memory (0 where spike). Temporaries live in scratch
-    # buffers; the inputs are never written and the results are new arrays.
-    with np.errstate(invalid='ignore'):  # inf * 0: detected below
-        factor = np.multiply(a, quiet, out=scratch('berland.factor', shape, dtype))
-        factor += spikes  # a * 0 + 1 == 1, a * 1 + 0 == a
-        feed *= factor
-        new_m = np.multiply(feed, quiet)
-    if not np.isfinite(np.sum(feed) + np.sum(factor)):
-        # inf * 0 would be NaN (or a sum overflowed): redo it literally
-        total = np.add(m, current, out=np.empty(shape, dtype))
-        quiet_m = a * total
-        feed = np.where(spikes, total, quiet_m)
-        new_m = np.where(spikes, 0.0, quiet_m)
-    new_t = np.multiply(b, feed)
-    new_t += t  # t + b * m
-    relax = np.subtract(c, new_t, out=feed)
-    relax *= b
-    relax /= 2
-    new_t += relax  # t + (c - t) * b / 2, same operation order
-    return new_m, new_t, spikes
+    m, t, current, a, b, c = (np.asarray(x, dtype) for x in (m, t, current, a, b, c))
+    m = m + current
+    spikes = m >= t
+    memory = a * m
+    t = t + b * np.where(spikes, m, memory)
+    m = np.where(spikes, dtype.type(0), memory)
+    t = t + (c - t) * b / 2
+    return m, t, spikes
 
 
 class NeuronModel:
@@ -99,9 +77,6 @@ class NeuronModel:
     name = ''
     param_names: tuple[str, ...] = ()
     state_names: tuple[str, ...] = ()
-    #: whether ``step`` is as fast with ``(P, 1, n)`` parameters as with ``(P, E, n)`` ones
-    #: (the networks then skip materialising them per episode row)
-    reads_params_unexpanded = False
 
     def __init__(self, settings: Mapping):
         self.settings = dict(settings)
@@ -128,9 +103,9 @@ class NeuronModel:
 
     def step_from_spikes(self, state: State, spikes: list[np.ndarray], weight: np.ndarray,
                          params: Params):
-        """:meth:`step` with ``current = concat(spikes) @ weight``: ``spikes`` one to three
-        bool ``(P, E, K_i)`` arrays, ``weight (P, sum K_i, N)`` (see
-        :func:`layers.spike_linear`). Models may fuse the two; the bits are the same."""
+        """:meth:`step` with ``current = concat(spikes) @ weight``: ``spikes`` bool
+        ``(P, E, K_i)`` arrays, ``weight (P, sum K_i, N)`` (see
+        :func:`layers.spike_linear`)."""
         return self.step(state, spike_linear(spikes, weight), params)
 
     def clip_params(self, name: str, values: np.ndarray) -> np.ndarray:
@@ -150,7 +125,6 @@ class BerlandNeuron(NeuronModel):
     name = 'berland'
     param_names = ('a', 'b', 'c')
     state_names = ('m', 't')
-    reads_params_unexpanded = importlib.util.find_spec('numba') is not None  # the kernels
 
     def initial_state(self, shape, dtype=np.float64) -> State:
         return {
@@ -159,65 +133,9 @@ class BerlandNeuron(NeuronModel):
         }
 
     def step(self, state, current, params):
-        m, t, a, b, c = state['m'], state['t'], params['a'], params['b'], params['c']
-        if _fusable(m, t, a, b, c, current):
-            m, t, spikes = berland_step_fused(m, t, current, a, b, c)
-        else:
-            m, t, spikes = berland_step(m, t, current, a, b, c)
+        m, t, spikes = berland_step(state['m'], state['t'], current, params['a'],
+                                    params['b'], params['c'])
         return {'m': m, 't': t}, spikes
-
-    def step_from_spikes(self, state, spikes, weight, params):
-        m, t, a, b, c = state['m'], state['t'], params['a'], params['b'], params['c']
-        if len(spikes) > 3 or not _fusable(m, t, a, b, c):
-            return super().step_from_spikes(state, spikes, weight, params)
-        shape = m.shape
-        new_m, new_t = np.empty(shape, m.dtype), np.empty(shape, m.dtype)
-        fired = np.empty(shape, dtype=bool)
-        inputs = [np.ascontiguousarray(x, dtype=bool) for x in spikes]
-        inputs += [np.zeros(shape[:2] + (0,), dtype=bool)] * (3 - len(inputs))
-        berland_kernels().layer(*inputs, np.ascontiguousarray(weight, dtype=m.dtype), m, t,
-                                a, b, c, constant(0.5, m.dtype), new_m, new_t, fired,
-                                scratch('berland.current', shape[2:], m.dtype))
-        return {'m': new_m, 't': new_t}, fired
-
-
-def _fusable(m, t, a, b, c, current=None) -> bool:
-    """Whether the compiled kernels take these arrays: numba present, all float32 or all
-    float64, C-contiguous, ``m``, ``t`` (and ``current``, if given) of one ``(P, E, N)``
-    shape, ``a``, ``b``, ``c`` of ``(P, 1, N)`` or ``(P, E, N)``."""
-    if berland_kernels() is None or np.ndim(m) != 3 or not isinstance(m, np.ndarray) \
-            or m.dtype not in (np.float32, np.float64):
-        return False
-    shape = m.shape
-    dense = (m, t) if current is None else (m, t, current)
-    for x in dense + (a, b, c):
-        if not (isinstance(x, np.ndarray) and x.dtype == m.dtype and x.flags.c_contiguous):
-            return False
-    return (all(x.shape == shape for x in dense)
-            and all(x.shape in (shape, (shape[0], 1, shape[2])) for x in (a, b, c)))
-
-
-def berland_kernels():
-    """The compiled kernels (``.neurons``, ``.layer``), or None without numba (numpy only,
-    same results, slower)."""
-    return kernels('berland_kernels')
-
-
-def berland_step_fused(m, t, current, a, b, c):
-    """:func:`berland_step` in one compiled pass (numba). ``m``, ``t``, ``current``:
-    float32 or float64 ``(P, E, N)``; ``a``, ``b``, ``c``: ``(P, 1, N)`` (read in place,
-    not expanded) or ``(P, E, N)``.
-
-    The same operations in the same order as the literal rule, so bit-identical to
-    :func:`berland_step` (tested).
-    """
-    dtype = m.dtype if m.dtype in (np.float32, np.float64) else np.float64
-    m, t, current, a, b, c = (np.ascontiguousarray(x, dtype=dtype)
-                              for x in (m, t, current, a, b, c))
-    new_m, new_t = np.empty(current.shape, dtype), np.empty(current.shape, dtype)
-    spikes = np.empty(current.shape, dtype=bool)
-    berland_kernels().neurons(m, t, current, a, b, c, constant(0.5, dtype), new_m, new_t, spikes)
-    return new_m, new_t, spikes
 
 
 class IzhikevichNeuron(NeuronModel):

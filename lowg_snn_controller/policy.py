@@ -25,8 +25,9 @@ from typing import Mapping
 
 import numpy as np
 
+from . import dense_kernels
 from .config import DEFAULTS, effective_config, to_jsonable, validate
-from .layers import dense_kernels, padded_rows
+from .layers import padded_rows
 from .mlp import MLPNetwork
 from .network import Network
 from .rnn import RNNNetwork
@@ -165,18 +166,13 @@ class Policy:
 
     def _sanitized(self, obs: np.ndarray) -> np.ndarray:
         """A new array of the network's dtype: NaN -> 0, then clipped to
-        ``[-obs_clip, obs_clip]`` (+-inf -> +-obs_clip); one compiled pass with numba."""
-        clip = self.config['common']['obs_clip']
-        kernels = dense_kernels()
-        if kernels is not None:
-            obs = np.ascontiguousarray(obs)
-            out = np.empty(obs.shape, dtype=self.network.dtype)
-            kernels.sanitize(obs.reshape(-1), clip, out.reshape(-1))
-            return out
-        obs = np.minimum(np.maximum(obs, -clip), clip)  # +-inf -> +-clip; NaN stays NaN ...
-        if np.isnan(obs.sum()):
-            obs[np.isnan(obs)] = 0.0  # ... and becomes 0
-        return obs.astype(self.network.dtype, copy=False)
+        ``[-obs_clip, obs_clip]`` (+-inf -> +-obs_clip); one compiled pass
+        (``dense_kernels.sanitize``)."""
+        obs = np.ascontiguousarray(obs)
+        out = np.empty(obs.shape, dtype=self.network.dtype)
+        dense_kernels.sanitize(obs.reshape(-1), self.config['common']['obs_clip'],
+                               out.reshape(-1))
+        return out
 
     def _filler(self, population: int, rows: int) -> dict[str, np.ndarray]:
         """Initial-state rows used as padding (cached; only ever read)."""

@@ -27,10 +27,12 @@ State (leading axes ``(P, E)``): ``l{k}.<neuron state>`` (e.g. ``l1.m``, ``l1.t`
 a ring of the last N steps' L3 spikes whose oldest step is ``l3.cursor (P, E)`` (int64),
 and ``l3.count`` (int64, spikes in the train). All start at rest (no spikes).
 
-With Berland neurons and numba, the spiking layers and the decoding run as one compiled
-pass over the rows (snn_kernels.py), which can also update a state in place; the composed
-path below (any neuron model, or without numba) is the definition, and both give the
-same bits (tested).
+Two paths, one definition. :meth:`SNNNetwork.reference_step` composes the layers from
+the neuron model's NumPy step (:meth:`.neurons.NeuronModel.step_from_spikes`) and
+:meth:`SNNNetwork.decode`: it is the definition, and the path of the Izhikevich and LIF
+models. With Berland neurons, :meth:`SNNNetwork.step` runs the spiking layers and the
+decoding as one compiled pass over the rows (``snn_kernels.spiking_step``), which can
+also update a state in place; both give the same bits (tested).
 
 Genome blocks, in order: the 4 ``pre.*`` blocks; ``l1.weight (in, in)``;
 ``l1.<param> (in,)`` for each neuron parameter; ``l2.weight (in + c + a, c)`` (rows: from L1 |
@@ -42,7 +44,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .compiled import constant, kernels
+from . import snn_kernels
 from .genome import GeneBlock, weight_block
 from .layers import linear, preprocessor
 from .network import Network
@@ -57,10 +59,16 @@ class SNNNetwork(Network):
         model_name = config['snn']['neuron_model']
         self.neuron = make_neuron_model(model_name, config['neurons'][model_name])
         super().__init__(obs_dim, act_dim, config)
-        if self.neuron.reads_params_unexpanded:
+        if self.compiled:  # the compiled pass reads the (P, 1, n) neuron parameters in place
             self.row_vectors = self.row_vectors - {
                 f'{layer}.{name}' for layer in self.layer_sizes
                 for name in self.neuron.param_names}
+
+    @property
+    def compiled(self) -> bool:
+        """Whether :meth:`step` runs the compiled pass (Berland neurons) rather than
+        :meth:`reference_step`."""
+        return self.neuron.name == 'berland'
 
     @property
     def context_size(self) -> int:
@@ -133,10 +141,15 @@ class SNNNetwork(Network):
         return fired
 
     def step(self, params, state, obs, in_place=False):
+        if not self.compiled:
+            return self.reference_step(params, state, obs)
         current = linear(preprocessor(obs, params), params['l1.weight'])
-        fused = self._fused_step(params, state, current, in_place)
-        if fused is not None:
-            return fused
+        return self._compiled_spiking_step(params, state, current, in_place)
+
+    def reference_step(self, params, state, obs, in_place=False):
+        """:meth:`step` composed from the neuron model's NumPy step and :meth:`decode`, layer
+        by layer (the definition; never in place)."""
+        current = linear(preprocessor(obs, params), params['l1.weight'])
         new_state = {}
         spikes1 = self._spiking_layer('l1', params, state, new_state, current=current)
         spikes2 = self._spiking_layer('l2', params, state, new_state,
@@ -153,13 +166,11 @@ class SNNNetwork(Network):
     _STATE_NAMES = ('l1.m', 'l1.t', 'l2.m', 'l2.t', 'l3.m', 'l3.t')
     _PARAM_NAMES = ('l1.a', 'l1.b', 'l1.c', 'l2.a', 'l2.b', 'l2.c', 'l3.a', 'l3.b', 'l3.c')
 
-    def _fused_step(self, params, state, current, in_place):
-        """The spiking layers and decoding in one compiled pass (snn_kernels.py), the same
-        bits as the composed path; into ``state``'s own arrays if ``in_place``. None where
-        it does not apply (another neuron model, no numba, or arrays it does not take)."""
-        kernel = spiking_kernel() if self.neuron.name == 'berland' else None
-        if kernel is None:
-            return None
+    def _compiled_spiking_step(self, params, state, current, in_place):
+        """The spiking layers and decoding of Berland neurons in one compiled pass
+        (``snn_kernels.spiking_step``), into ``state``'s own arrays if ``in_place``. The
+        arrays are those :meth:`prepare` and :meth:`initial_state` make (checked: the
+        kernel reads without bounds checks)."""
         dtype = current.dtype
         neuron_state = tuple(state[k] for k in self._STATE_NAMES)
         neuron_params = tuple(params[k] for k in self._PARAM_NAMES)
@@ -171,7 +182,8 @@ class SNNNetwork(Network):
         if not (all(isinstance(x, np.ndarray) and x.dtype == want and x.flags.c_contiguous
                     for x, want in typed)
                 and all(x.shape[1] == 1 for x in neuron_params)):
-            return None
+            raise ValueError('snn step: state and parameters must be the C-contiguous '
+                             f'{dtype} arrays of initial_state() and prepare()')
         if in_place:
             new_state = dict(state)
         else:
@@ -179,13 +191,13 @@ class SNNNetwork(Network):
                          + ('l2.spikes', 'l3.spikes', 'l3.cursor', 'l3.count')}
             new_state['l3.train'] = state['l3.train'].copy()  # the kernel writes one step
         action = np.empty(state['l3.count'].shape, dtype=dtype)
-        kernel(current, neuron_state, neuron_params, (params['l2.weight'], params['l3.weight']),
-               (state['l2.spikes'], state['l3.spikes']), state['l3.train'], state['l3.cursor'],
-               state['l3.count'], params['out.sine_table'], params['out.gain'],
-               constant(0.5, dtype),
-               tuple(new_state[k] for k in self._STATE_NAMES),
-               (new_state['l2.spikes'], new_state['l3.spikes']), new_state['l3.train'],
-               new_state['l3.cursor'], new_state['l3.count'], action)
+        snn_kernels.spiking_step(
+            current, neuron_state, neuron_params, (params['l2.weight'], params['l3.weight']),
+            (state['l2.spikes'], state['l3.spikes']), state['l3.train'], state['l3.cursor'],
+            state['l3.count'], params['out.sine_table'], params['out.gain'],
+            tuple(new_state[k] for k in self._STATE_NAMES),
+            (new_state['l2.spikes'], new_state['l3.spikes']), new_state['l3.train'],
+            new_state['l3.cursor'], new_state['l3.count'], action)
         return action, new_state
 
     def prepare(self, arrays):
@@ -223,8 +235,3 @@ class SNNNetwork(Network):
         action = np.take_along_axis(sine_table, new_count, axis=1)
         return action, new_train, new_cursor, new_count
 
-
-def spiking_kernel():
-    """The compiled spiking step (snn_kernels.py), or None without numba."""
-    module = kernels('snn_kernels')
-    return None if module is None else module.spiking_step

@@ -3,35 +3,23 @@
 :meth:`.snn.SNNNetwork.step` hands this kernel L1's input current (the dense
 preprocessor and ``l1.weight`` stay NumPy/BLAS products, see layers.py) and gets back the
 new state of the three spiking layers and the decoded action. It performs, row by row,
-exactly the operations of the composed path: :func:`.neurons.berland_step` for each layer
-(in the form of ``berland_kernels.update``), the spike-driven currents of
-:func:`.layers.spike_linear` (the weight rows of the inputs that spiked, added in input
-order) and :meth:`.snn.SNNNetwork.decode`; so its results are the same bits (tested).
+exactly the operations of the composed definition (:meth:`.snn.SNNNetwork.reference_step`):
+Berland's rule for each layer (:func:`.berland_kernels.update_row`), the spike-driven
+currents of :func:`.layers.spike_linear` (the weight rows of the inputs that spiked,
+added in input order) and :meth:`.snn.SNNNetwork.decode`; so its results are the same
+bits (tested).
 
 Why one pass: the composed path walks the whole batch once per layer and once more to
 decode, with a fresh intermediate array each time; here a row's neurons, spikes and
 currents stay in the L1 cache from layer to layer, and each individual's spiking weights
-are read while they are hot.
-
-Imported on first use (``snn.spiking_kernel()``), so that the package imports without
-numba; module level, so that numba's on-disk cache finds it in the next process.
+are read while they are hot. Module level, so that numba's on-disk cache finds it in the
+next process.
 """
 import numba
 import numpy as np
 
-from .berland_kernels import update
+from .berland_kernels import update_row
 from .dense_kernels import list_spikes, spike_current
-
-
-@numba.njit(cache=True, nogil=True, boundscheck=False, inline='always')
-def _neurons(m, t, current, a, b, c, half, row_m, row_t, spikes):
-    """One row of Berland neurons (thesis 2.3, ``berland_kernels.update``), 1-D arrays of
-    one length, into the scratch rows ``row_m``, ``row_t`` and the bool ``spikes``. The
-    new memory and threshold go to scratch rows, never to the state arrays themselves:
-    the loop vectorises only when its outputs cannot overlap its inputs, and the caller
-    may update the state in place."""
-    for j in range(m.shape[0]):
-        row_m[j], row_t[j], spikes[j] = update(m[j], t[j], current[j], a[j], b[j], c[j], half)
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False, inline='always')
@@ -43,7 +31,7 @@ def _store(row_m, row_t, m, t):
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
 def spiking_step(current, state, params, weights, previous, train, cursor, count, sine_table,
-                 gain, half, new_state, new_spikes, new_train, new_cursor, new_count, action):
+                 gain, new_state, new_spikes, new_train, new_cursor, new_count, action):
     """The spiking layers and the output decoding of one SNN step (see :mod:`.snn`).
 
     Args (leading axes ``(P, E)``; ``n``, ``c``, ``a`` = sizes of L1, L2, L3; float arrays
@@ -55,7 +43,7 @@ def spiking_step(current, state, params, weights, previous, train, cursor, count
         previous: ``(l2.spikes (P, E, c), l3.spikes (P, E, a))`` bool, last step's.
         train: ``(P, E, N, a)`` bool ring of the last N steps' L3 spikes, ``cursor (P, E)``
             int64 its oldest step; count: ``(P, E, a)`` int64, spikes in the train.
-        sine_table: ``(P, N + 1, a)``; gain: ``(P, 1, a)``; half: ``[0.5]``.
+        sine_table: ``(P, N + 1, a)``; gain: ``(P, 1, a)``.
 
     Writes ``new_state`` (as ``state``), ``new_spikes`` (as ``previous``), ``new_train``,
     ``new_cursor``, ``new_count`` and ``action (P, E, a)``. Each output may be its input
@@ -77,23 +65,24 @@ def spiking_step(current, state, params, weights, previous, train, cursor, count
     row_m, row_t = np.empty(n + c + a, dtype=m1.dtype), np.empty(n + c + a, dtype=m1.dtype)
     total2 = np.empty(c, dtype=m1.dtype)
     total3 = np.empty(a, dtype=m1.dtype)
+    half = np.full(1, 0.5, m1.dtype)[0]  # 0.5 in the arrays' dtype (see update)
     for p in range(population):
         for e in range(episodes):
-            _neurons(m1[p, e], t1[p, e], current[p, e], a1[p, 0], b1[p, 0], c1[p, 0],
-                     half[0], row_m[:n], row_t[:n], spikes1)
+            update_row(m1[p, e], t1[p, e], current[p, e], a1[p, 0], b1[p, 0], c1[p, 0], half,
+                       row_m[:n], row_t[:n], spikes1)
             # L2: this step's L1 spikes | its own last spikes | L3's last spikes
             fired_count = list_spikes(spikes1, 0, fired, 0)
             fired_count = list_spikes(spikes2[p, e], n, fired, fired_count)
             fired_count = list_spikes(spikes3[p, e], n + c, fired, fired_count)
             spike_current(w2[p], fired, fired_count, total2)
-            _neurons(m2[p, e], t2[p, e], total2, a2[p, 0], b2[p, 0], c2[p, 0], half[0],
-                     row_m[n:n + c], row_t[n:n + c], row2)
+            update_row(m2[p, e], t2[p, e], total2, a2[p, 0], b2[p, 0], c2[p, 0], half,
+                       row_m[n:n + c], row_t[n:n + c], row2)
             # L3: this step's L2 spikes | its own last spikes
             fired_count = list_spikes(row2, 0, fired, 0)
             fired_count = list_spikes(spikes3[p, e], c, fired, fired_count)
             spike_current(w3[p], fired, fired_count, total3)
-            _neurons(m3[p, e], t3[p, e], total3, a3[p, 0], b3[p, 0], c3[p, 0], half[0],
-                     row_m[n + c:], row_t[n + c:], row3)
+            update_row(m3[p, e], t3[p, e], total3, a3[p, 0], b3[p, 0], c3[p, 0], half,
+                       row_m[n + c:], row_t[n + c:], row3)
             _store(row_m[:n], row_t[:n], new_m1[p, e], new_t1[p, e])
             _store(row_m[n:n + c], row_t[n:n + c], new_m2[p, e], new_t2[p, e])
             _store(row_m[n + c:], row_t[n + c:], new_m3[p, e], new_t3[p, e])

@@ -2,8 +2,9 @@
 import numpy as np
 import pytest
 
-from lowg_snn_controller import berland_step
+from lowg_snn_controller import berland_kernels, berland_step
 from lowg_snn_controller.config import DEFAULTS
+from lowg_snn_controller.layers import spike_linear
 from lowg_snn_controller.neurons import make_neuron_model, NEURON_MODELS
 
 
@@ -92,12 +93,19 @@ def test_unknown_neuron_model():
         make_neuron_model('hodgkin_huxley', {})
 
 
-@pytest.mark.parametrize('dtype', [np.float64, np.float32])
-def test_fused_berland_kernel_is_bit_identical_to_berland_step(dtype):
-    from lowg_snn_controller.neurons import berland_kernels, berland_step_fused
+def compiled_berland_step(m, t, current, a, b, c):
+    """berland_kernels.update_row over same-shaped arrays of one float dtype."""
+    dtype = m.dtype
+    new_m, new_t = np.empty(m.size, dtype), np.empty(m.size, dtype)
+    spikes = np.empty(m.size, dtype=bool)
+    berland_kernels.update_row(*(x.ravel() for x in (m, t, current, a, b, c)), dtype.type(0.5),
+                               new_m, new_t, spikes)
+    return new_m.reshape(m.shape), new_t.reshape(m.shape), spikes.reshape(m.shape)
 
-    if berland_kernels() is None:
-        pytest.skip('numba is not installed: the numpy path is the only one')
+
+@pytest.mark.parametrize('dtype', [np.float64, np.float32])
+def test_compiled_berland_rule_is_bit_identical_to_berland_step(dtype):
+    """The same operations in the same order: the same bits, non-finite values included."""
     rng = np.random.default_rng(5)
     shape = (7, 16, 70)
     m = rng.normal(size=shape).astype(dtype)
@@ -108,53 +116,33 @@ def test_fused_berland_kernel_is_bit_identical_to_berland_step(dtype):
     m.flat[::97] = np.inf
     current.flat[::89] = np.nan
     t.flat[::83] = -np.inf
-    for got, want in zip(berland_step_fused(m, t, current, a, b, c),
-                         berland_step(m, t, current, a, b, c)):
-        assert got.dtype == want.dtype == (dtype if got.dtype != bool else bool)
-        np.testing.assert_array_equal(got, want)
-    assert berland_step_fused(m, t, current, a, b, c)[2].any()
+    with np.errstate(invalid='ignore'):
+        want = berland_step(m, t, current, a, b, c)
+    got = compiled_berland_step(m, t, current, a, b, c)
+    for got_part, want_part in zip(got, want):
+        assert got_part.dtype == want_part.dtype == (dtype if want_part.dtype != bool else bool)
+        np.testing.assert_array_equal(got_part, want_part)
+    assert want[2].any() and not want[2].all()
 
 
 @pytest.mark.parametrize('dtype', [np.float64, np.float32])
-def test_fused_spiking_layer_is_bit_identical_to_spike_sum_then_berland_step(dtype):
-    from lowg_snn_controller.neurons import berland_kernels
-
-    if berland_kernels() is None:
-        pytest.skip('numba is not installed: the numpy path is the only one')
-    rng = np.random.default_rng(9)
-    P, E, sizes, n = 5, 16, (35, 70, 13), 70
-    spikes = [rng.random((P, E, k)) < rate for k, rate in zip(sizes, (0.3, 0.1, 0.5))]
-    weight = rng.normal(size=(P, sum(sizes), n)).astype(dtype)
-    state = {'m': rng.normal(size=(P, E, n)).astype(dtype),
-             't': rng.uniform(-0.5, 2.0, (P, E, n)).astype(dtype)}
-    state['m'].flat[::97] = np.inf
-    params = {name: rng.uniform(low, high, (P, 1, n)).astype(dtype)
-              for name, low, high in (('a', 0, 1), ('b', 0, 1), ('c', 0.05, 4))}
-    neuron = make_neuron_model('berland', DEFAULTS['neurons']['berland'])
-    got_state, got_spikes = neuron.step_from_spikes(state, spikes, weight, params)
-    assert got_state['m'].dtype == got_state['t'].dtype == dtype
-    inputs = np.concatenate(spikes, axis=2)
-    current = np.zeros((P, E, n), dtype)  # the rule: the rows that spiked, in input order
-    for k in range(inputs.shape[2]):
-        current += np.where(inputs[:, :, k, None], weight[:, None, k, :], dtype(0))
-    m, t, fired = berland_step(state['m'], state['t'], current, params['a'], params['b'],
-                               params['c'])
-    np.testing.assert_array_equal(got_state['m'], m)
-    np.testing.assert_array_equal(got_state['t'], t)
-    np.testing.assert_array_equal(got_spikes, fired)
-    assert fired.any() and not fired.all()
-
-
-@pytest.mark.parametrize('dtype', [np.float64, np.float32])
-def test_spike_sums_without_numba_give_the_compiled_bits(dtype):
-    """spike_linear's numpy path (taken without numba, or for more than three inputs) adds
-    the rows in input order like the compiled kernel: the same bits in both dtypes."""
-    from lowg_snn_controller.layers import spike_linear
-
+def test_spike_currents_are_the_rows_that_spiked_added_in_input_order(dtype):
+    """spike_linear (compiled: it reads only the rows that spiked) gives the bits of adding
+    ``spike * row`` input by input, in both dtypes, for any number of inputs."""
     rng = np.random.default_rng(3)
-    spikes = [rng.random((4, 8, k)) < 0.2 for k in (20, 15, 70, 13)]
+    spikes = [rng.random((4, 8, k)) < rate for k, rate in zip((20, 15, 70, 13),
+                                                              (0.3, 0.1, 0.5, 0.2))]
     weight = rng.normal(size=(4, 118, 70)).astype(dtype)
-    numpy_path = spike_linear(spikes, weight)  # four inputs: the numpy path
-    compiled = spike_linear([np.concatenate(spikes[:2], axis=2)] + spikes[2:], weight)
-    assert numpy_path.dtype == compiled.dtype == dtype
-    np.testing.assert_array_equal(numpy_path, compiled)
+    got = spike_linear(spikes, weight)
+    inputs = np.concatenate(spikes, axis=2)
+    want = np.zeros((4, 8, 70), dtype)
+    for k in range(inputs.shape[2]):
+        want += inputs[:, :, k, None] * weight[:, None, k, :]
+    assert got.dtype == dtype
+    np.testing.assert_array_equal(got, want)
+
+
+def test_spike_currents_refuse_a_weight_of_the_wrong_fan_in():
+    spikes = [np.zeros((2, 8, 5), dtype=bool), np.zeros((2, 8, 3), dtype=bool)]
+    with pytest.raises(ValueError, match=r'expected \(2, 8, N\)'):
+        spike_linear(spikes, np.zeros((2, 7, 4)))

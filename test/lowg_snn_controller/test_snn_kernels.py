@@ -1,22 +1,20 @@
-"""The compiled SNN step (snn_kernels.py, dense_kernels.py) gives the bits of the NumPy
-definition, pure or updating its state in place."""
+"""The compiled passes (snn_kernels.py, dense_kernels.py) give the bits of their NumPy
+definitions: the SNN step pure or updating its state in place, the bias and ReLU pass,
+the observation sanitising pass."""
 import numpy as np
 import pytest
 
-from lowg_snn_controller import layers, make_policy, network, neurons, policy, snn
-
-numba = pytest.importorskip('numba', reason='without numba the NumPy path is the only one')
+from lowg_snn_controller import dense_kernels, layers, make_policy
 
 DTYPES = ('float64', 'float32')
 
 
-def numpy_only(monkeypatch):
-    """Every compiled kernel of the controllers switched off (``monkeypatch.undo()``
-    switches them back on): the NumPy definition runs."""
-    monkeypatch.setattr(snn, 'spiking_kernel', lambda: None)
-    monkeypatch.setattr(neurons, 'berland_kernels', lambda: None)
-    for module in (layers, network, policy):
-        monkeypatch.setattr(module, 'dense_kernels', lambda: None)
+def reference_policy(obs_dim, act_dim, config):
+    """An SNN policy whose network steps through its NumPy definition
+    (``SNNNetwork.reference_step``) instead of the compiled pass."""
+    pol = make_policy('snn', obs_dim, act_dim, config)
+    pol.network.step = pol.network.reference_step
+    return pol
 
 
 def episode(pol, genomes, observations, resets, reuse_state=False):
@@ -43,7 +41,7 @@ def hard_inputs(rng, steps, P, E, obs_dim):
 
 @pytest.mark.parametrize('dtype', DTYPES)
 @pytest.mark.parametrize('sizes', [(35, 13, 10), (6, 2, 3)])
-def test_compiled_snn_step_is_the_numpy_definition(dtype, sizes, monkeypatch):
+def test_compiled_snn_step_is_the_numpy_definition(dtype, sizes):
     """Rover sizes and small ones, spiking hard, with non-finite observations and rows
     that restart: the compiled path (pure and in place) and the NumPy one agree bit for
     bit, in actions and in every state array."""
@@ -51,13 +49,13 @@ def test_compiled_snn_step_is_the_numpy_definition(dtype, sizes, monkeypatch):
     config = {'common': {'dtype': dtype}, 'snn': {'spike_train_length': length}}
     rng = np.random.default_rng(11)
     observations, resets = hard_inputs(rng, 24, 3, 5, obs_dim)
-    numpy_only(monkeypatch)
-    pol = make_policy('snn', obs_dim, act_dim, config)
+    pol = reference_policy(obs_dim, act_dim, config)
     genomes = pol.init_genomes(rng, 3) * 2.0  # strong weights: many spikes
     want_actions, want_state = episode(pol, genomes, observations, resets)
-    monkeypatch.undo()
     compiled = make_policy('snn', obs_dim, act_dim, config)
-    assert compiled.network.row_vectors == frozenset({'out.gain'})  # biases read in place
+    assert compiled.network.compiled
+    # biases and neuron parameters are read in place as (P, 1, n)
+    assert compiled.network.row_vectors == frozenset({'out.gain'})
     for reuse_state in (False, True):
         actions, state = episode(compiled, genomes, observations, resets, reuse_state)
         np.testing.assert_array_equal(actions, want_actions)
@@ -67,20 +65,6 @@ def test_compiled_snn_step_is_the_numpy_definition(dtype, sizes, monkeypatch):
             np.testing.assert_array_equal(value, want_state[name], err_msg=name)
     spikes = np.concatenate([want_state['l2.spikes'].ravel(), want_state['l3.train'].ravel()])
     assert 0.02 < spikes.mean() < 0.98  # the comparison saw spikes and silences
-
-
-@pytest.mark.parametrize('arch', ('rnn', 'mlp'))
-def test_compiled_dense_passes_are_the_numpy_definition(arch, monkeypatch):
-    rng = np.random.default_rng(12)
-    observations, resets = hard_inputs(rng, 12, 3, 5, 9)
-    genomes = make_policy(arch, 9, 4).init_genomes(rng, 3) * 3.0
-    for dtype in DTYPES:
-        config = {'common': {'dtype': dtype}}
-        numpy_only(monkeypatch)
-        want, _ = episode(make_policy(arch, 9, 4, config), genomes, observations, resets)
-        monkeypatch.undo()
-        got, _ = episode(make_policy(arch, 9, 4, config), genomes, observations, resets)
-        np.testing.assert_array_equal(got, want)
 
 
 def test_reuse_state_updates_the_snn_state_in_place():
@@ -119,8 +103,7 @@ def test_bias_and_relu_pass_is_numpy(dtype, bias_rows):
     # NumPy's maximum turns -0.0 into 0.0 and keeps NaN: so does the compiled pass
     out = np.array([[[-0.0, np.nan, -1.0, 2.0]]], dtype)
     want = np.maximum(out + dtype(-0.0), 0.0)
-    layers.dense_kernels().add_bias(out, np.full((1, 1, 4), -0.0, dtype), True,
-                                    np.zeros(1, dtype))
+    dense_kernels.add_bias(out, np.full((1, 1, 4), -0.0, dtype), True)
     np.testing.assert_array_equal(out, want)
     np.testing.assert_array_equal(np.signbit(out), np.signbit(want))
 
@@ -139,24 +122,20 @@ def test_observation_sanitising_pass_is_numpy(dtype):
 
 
 @pytest.mark.parametrize('dtype', DTYPES)
-def test_a_neuron_at_exactly_its_threshold_spikes_in_both_paths(dtype, monkeypatch):
+def test_a_neuron_at_exactly_its_threshold_spikes_in_both_paths(dtype):
     """Thesis 2.3: a spike when m >= t. With L1's weights zero its current is exactly 0, so
     a memory equal to the threshold meets it exactly."""
-    pol = make_policy('snn', 6, 2, {'common': {'dtype': dtype}})
-    genomes = pol.init_genomes(np.random.default_rng(15), 2)
-    genomes[:, pol.layout['l1.weight']] = 0.0
+    config = {'common': {'dtype': dtype}}
+    genomes = make_policy('snn', 6, 2, config).init_genomes(np.random.default_rng(15), 2)
     obs = np.random.default_rng(16).normal(size=(2, 8, 6))
     results = []
-    for compiled in (False, True):
-        if not compiled:
-            numpy_only(monkeypatch)
+    for pol in (reference_policy(6, 2, config), make_policy('snn', 6, 2, config)):
+        genomes[:, pol.layout['l1.weight']] = 0.0
         state = pol.initial_state(2, 8)
         state['l1.m'][...] = state['l1.t'][...] = 0.75
-        action, new_state = pol.step(pol.unpack(genomes), state, obs)
-        results.append((action, new_state))
-        monkeypatch.undo()
-    for (want_action, want), (got_action, got) in zip(results, results[1:]):
-        np.testing.assert_array_equal(got_action, want_action)
-        for name in want:
-            np.testing.assert_array_equal(got[name], want[name], err_msg=name)
-    assert np.all(results[1][1]['l1.m'] == 0.0)  # every L1 neuron fired and was reset
+        results.append(pol.step(pol.unpack(genomes), state, obs))
+    (want_action, want), (got_action, got) = results
+    np.testing.assert_array_equal(got_action, want_action)
+    for name in want:
+        np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+    assert np.all(got['l1.m'] == 0.0)  # every L1 neuron fired and was reset
