@@ -192,8 +192,11 @@ def _coerce(tp: Any, value: Any, key: str, base: Any = None) -> Any:
         others = [a for a in args if a is not type(None)]
         if len(others) != 1:
             raise TypeError(f'{key}: only Optional[X] unions are supported, not {tp}')
-        if value is None:
-            raise invalid(key, _describe(tp), value)
+        if value is None or not isinstance(value, Mapping):
+            try:
+                return _coerce(others[0], value, key, base)
+            except ConfigError:
+                raise invalid(key, _describe(tp), value) from None
         return _coerce(others[0], value, key, base)
     if dataclasses.is_dataclass(tp):
         if isinstance(value, tp):
