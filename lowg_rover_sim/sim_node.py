@@ -2,6 +2,11 @@
 
 ``ros2 run lowg_rover_sim sim --task moon`` / ``lowg-sim --task moon [--mode realtime]``.
 
+A thin adapter: the episode logic (lockstep, real time, pause, step, reset, watchdog) is
+:class:`lowg_rover_sim.sim_loop.SimLoop`, which has no ROS in it; this node turns
+messages, service calls and timer ticks into its events and publishes what it returns.
+:func:`lowg_rover_sim.node_runner.run_node` runs it (signals, teardown).
+
 Publishes (per control step, reliable, depth 10; stamps are sim time; names relative,
 so that ``--ros-args -r __ns:=/rover_1`` moves them all under ``/rover_1``):
 ``/joint_states`` (sensor_msgs/JointState, ``ACTUATED_JOINTS`` order, effort = the command
@@ -13,6 +18,19 @@ they have a subscriber. Once, transient local:
 ``~/episode_result`` (std_msgs/Float64MultiArray ``[return, length, failure (0/1),
 episode_seed, episode_id]``, the same numbers ``BatchEvaluator`` gives; reliable,
 transient local, depth 10, so a late subscriber still gets the last ones).
+
+Stamps: ``/joint_states``, ``/clock``, ``/odom`` and ``/tf`` carry the sim time ``t`` of
+the state they describe (0 at each episode start). ``/imu``:
+- lockstep: stamped ``t`` too, exactly the joint states' stamp: one observation is the
+  pair with equal stamps (the controller's ``exact`` pairing, which gives the headless
+  bits);
+- realtime: stamped ``t + imu_stamp_offset_s`` (default 0.003 s), as a separate IMU
+  driver would stamp it: its samples are never taken at the encoders' instant, so a
+  controller must pair the latest joint state with the latest IMU sample (each within an
+  age limit) as on hardware. The reading itself is the state at ``t`` (the few ms of
+  motion between the two instants are not simulated). Both come once per control step
+  (``dt`` sim seconds, ``dt / real_time_factor`` wall seconds), the IMU right after the
+  joint states. ``imu_stamp_offset_s:=0.0`` stamps them alike again.
 
 Subscribes ``/effort_controller/commands`` (std_msgs/Float64MultiArray, 13 efforts in N m
 in ``ACTUATED_JOINTS`` order). As ros2_controllers' forward command controller does, a
@@ -31,8 +49,9 @@ Modes (``mode``, fixed at start):
   command first takes (and drops) that command, so no command of the old episode ever
   reaches the new one (it gives up waiting after ``command_timeout_s``). Nothing is
   published to nobody: the first observation waits until /joint_states and /imu have a
-  subscriber. Commands that arrive
-  when none is awaited are ignored (counted in ``ignored_commands``).
+  subscriber. Commands that arrive when none is awaited, or that name (in their layout
+  label ``efforts@<sec>.<nanosec>``) another observation than the last, are ignored
+  (counted in ``ignored_commands``).
 - ``realtime``: a timer steps at ``real_time_factor`` x real time with the last command;
   after ``command_timeout_s`` without a command the watchdog applies zero efforts (as
   ros2_control's command timeouts do). An ended episode is reset at once (same seed
@@ -45,16 +64,19 @@ import sys
 
 import numpy as np
 
-ROVER_TASKS = ('mars', 'moon', 'ceres', 'earth', 'ceres_low_movement_cost')
-MODES = ('lockstep', 'realtime')
+from lowg_rover_sim.sim_loop import MODES, Publish
+from lowg_rover_sim.spec import ALL_ROVER_TASKS
+
+ROVER_TASKS = ALL_ROVER_TASKS
 RESULT_LABEL = 'return|length|failure|episode_seed|episode_id'
 NODE_NAME = 'lowg_sim'
+#: realtime mode: the IMU's stamp after the joint states' (see the module docstring)
+DEFAULT_IMU_STAMP_OFFSET_S = 0.003
 
 
-def _time_msg(seconds: float):
+def _time_msg(nanoseconds: int):
     from builtin_interfaces.msg import Time
 
-    nanoseconds = int(round(seconds * 1e9))
     return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
 
 
@@ -107,7 +129,15 @@ def _make_node_class():
     from std_srvs.srv import SetBool, Trigger
 
     from lowg_rover_sim.resources import resource_path
-    from lowg_rover_sim.rover_model import ACTUATED_JOINTS
+    from lowg_rover_sim.sim_loop import SimLoop
+    from lowg_rover_sim.spec import (
+        ACTUATED_JOINTS,
+        BODY_FRAME,
+        COMMAND_TOPIC,
+        IMU_TOPIC,
+        JOINT_STATES_TOPIC,
+        ODOM_FRAME,
+    )
     from lowg_rover_sim.telemetry import telemetry_from_env
     from lowg_rover_sim.vec_env import make_vec
 
@@ -140,6 +170,10 @@ def _make_node_class():
                           float_range=(0.01, 100.0))
             self._declare('command_timeout_s', 0.5, 'realtime mode: zero efforts after this '
                           'long without a command', float_range=(0.001, 3600.0))
+            self._declare('imu_stamp_offset_s', DEFAULT_IMU_STAMP_OFFSET_S,
+                          'realtime mode: /imu is stamped this long after /joint_states, '
+                          'as a separate IMU driver would (lockstep: equal stamps)',
+                          float_range=(0.0, 0.01))
             self._declare('publish_odom', True, 'publish /odom (and /tf where available)')
             self._declare('autostart', True, 'start an episode at launch (else: at the first '
                           '~/reset)', read_only=True)
@@ -162,8 +196,9 @@ def _make_node_class():
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
             # No QoS-event waitables on the per-step topics: each one costs every spin.
             quiet = {'event_callbacks': PublisherEventCallbacks(use_default_callbacks=False)}
-            self._joint_pub = self.create_publisher(JointState, 'joint_states', qos, **quiet)
-            self._imu_pub = self.create_publisher(Imu, 'imu', qos, **quiet)
+            self._joint_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, qos,
+                                                    **quiet)
+            self._imu_pub = self.create_publisher(Imu, IMU_TOPIC, qos, **quiet)
             self._clock_pub = self.create_publisher(Clock, 'clock', qos, **quiet)
             self._odom_pub = self.create_publisher(Odometry, 'odom', qos, **quiet)
             self._tf_pub = (self.create_publisher(TFMessage, 'tf', qos, **quiet)
@@ -176,7 +211,7 @@ def _make_node_class():
             description.publish(String(data=resource_path('urdf', 'rover.urdf').read_text()))
             self._description_pub = description
             self._command_sub = self.create_subscription(
-                Float64MultiArray, 'effort_controller/commands', self._on_command, qos,
+                Float64MultiArray, COMMAND_TOPIC, self._on_command, qos,
                 event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
             # resolved: /effort_controller/commands, or under the namespace
             self._command_topic = self._command_sub.topic_name
@@ -187,42 +222,43 @@ def _make_node_class():
             self._result_dim = [MultiArrayDimension(label=RESULT_LABEL, size=5, stride=5)]
             self._joint_msg = JointState(name=list(ACTUATED_JOINTS))
             self._imu_msg = Imu()
-            self._imu_msg.header.frame_id = 'base_link'
+            self._imu_msg.header.frame_id = BODY_FRAME
             self._clock_msg = Clock()
-            self._odom_msg = Odometry(child_frame_id='base_link')
-            self._odom_msg.header.frame_id = 'odom'
+            self._odom_msg = Odometry(child_frame_id=BODY_FRAME)
+            self._odom_msg.header.frame_id = ODOM_FRAME
             if TFMessage is not None:
-                transform = TransformStamped(child_frame_id='base_link')
-                transform.header.frame_id = 'odom'
+                transform = TransformStamped(child_frame_id=BODY_FRAME)
+                transform.header.frame_id = ODOM_FRAME
                 self._tf_msg = TFMessage(transforms=[transform])
             # read every step: cached, and refreshed once a parameter change is accepted
             self._publish_odom = bool(self.get_parameter('publish_odom').value)
-            self._max_steps = int(self.get_parameter('max_steps').value)
+            self._imu_offset_ns = self._imu_offset(self.get_parameter('imu_stamp_offset_s'))
+            self.loop = SimLoop(
+                self.env, mode, listening=self._listening,
+                episode_seed=int(self.get_parameter('episode_seed').value),
+                max_steps=int(self.get_parameter('max_steps').value),
+                step_count=int(self.get_parameter('step_count').value),
+                command_timeout_s=float(self.get_parameter('command_timeout_s').value))
             self.add_post_set_parameters_callback(self._parameters_changed)
             self.dropped_commands = 0
-            self.ignored_commands = 0
-            self.episode_id = 0
-            self.paused = False
-            self._step_budget = 0       # steps allowed while paused (~/step)
-            self._pending = None        # lockstep: a command held while paused
-            self._awaiting = False      # lockstep: an observation awaits its command
-            self._observation_stamp = ''  # sec.nanosec of the last observation published
-            self._deferred = False      # lockstep: the observation waits for subscribers
-            self._running = False       # an episode is in progress
-            self._efforts = np.zeros(self.task.act_dim)
-            self._last_command_ns = None
-            self._watchdog_tripped = False
             self._timer = None
-            self._reset_due_ns = None   # lockstep: a reset waits for the in-flight command
             if self.get_parameter('autostart').value:
-                self._start_episode()
+                self._publish(self.loop.start())
             if mode == 'lockstep':
-                self.create_timer(0.05, self._retry_deferred)
+                self.create_timer(0.05, self._on_timer)
             else:
                 self._make_timer()
             self.get_logger().info(
                 f'{task} sim ready ({mode}, dt {self.task.dt_s:g} s, '
                 f'{self.task.act_dim} joints)')
+
+        @property
+        def ignored_commands(self) -> int:
+            return self.loop.ignored_commands
+
+        @property
+        def episode_id(self) -> int:
+            return self.loop.episode_id
 
         # -- parameters ----------------------------------------------------------------
         def lockstep_subscriptions(self):
@@ -247,12 +283,27 @@ def _make_node_class():
                     self._make_timer(float(parameter.value))
             return SetParametersResult(successful=True)
 
+        def _imu_offset(self, parameter) -> int:
+            """The IMU stamp's offset in ns: the parameter in realtime, 0 in lockstep."""
+            if self.mode != 'realtime':
+                return 0
+            return int(round(float(parameter.value) * 1e9))
+
         def _parameters_changed(self, parameters):
+            loop = self.loop
             for parameter in parameters:
                 if parameter.name == 'publish_odom':
                     self._publish_odom = bool(parameter.value)
                 elif parameter.name == 'max_steps':
-                    self._max_steps = int(parameter.value)
+                    loop.max_steps = int(parameter.value)
+                elif parameter.name == 'episode_seed':
+                    loop.episode_seed = int(parameter.value)
+                elif parameter.name == 'step_count':
+                    loop.step_count = int(parameter.value)
+                elif parameter.name == 'command_timeout_s':
+                    loop.command_timeout_s = float(parameter.value)
+                elif parameter.name == 'imu_stamp_offset_s':
+                    self._imu_offset_ns = self._imu_offset(parameter)
 
         def _make_timer(self, factor: float | None = None):
             if self._timer is not None:
@@ -260,68 +311,27 @@ def _make_node_class():
             factor = factor or self.get_parameter('real_time_factor').value
             self._timer = self.create_timer(self.task.dt_s / factor, self._on_timer)
 
-        # -- episodes ------------------------------------------------------------------
-        def _start_episode(self):
-            seed = int(self.get_parameter('episode_seed').value)
-            self.env.reset(seed=[seed])
-            self.episode_id += 1
-            self._seed = seed
-            self._return = 0.0
-            self._length = 0
-            self._failure = False
-            self._steps = 0
-            self._running = True
-            self._pending = None
-            self._reset_due_ns = None
-            self._efforts = np.zeros(self.task.act_dim)
-            if self.mode == 'lockstep':
-                self._offer_observation()
-            else:
+        def _now_ns(self) -> int:
+            return self.get_clock().now().nanoseconds
+
+        def _listening(self) -> bool:
+            """Lockstep: an observation has its subscribers on /joint_states and /imu."""
+            return bool(self._joint_pub.get_subscription_count() and
+                        self._imu_pub.get_subscription_count())
+
+        # -- publishing ----------------------------------------------------------------
+        def _publish(self, out: Publish) -> None:
+            """Publish what the loop asked for: the state, then an episode's result."""
+            if out.state:
                 self._publish_state()
-
-        def _offer_observation(self):
-            """Lockstep: publish the observation now, or once somebody listens."""
-            if self._joint_pub.get_subscription_count() and \
-                    self._imu_pub.get_subscription_count():
-                self._deferred = False
-                self._awaiting = True
-                self._publish_state()
-            else:
-                self._deferred = True
-                self._awaiting = False
-
-        def _retry_deferred(self):
-            if self._reset_due_ns is not None and \
-                    self.get_clock().now().nanoseconds >= self._reset_due_ns:
-                self._start_episode()  # the awaited command never came
-            if self._deferred and self._running:
-                self._offer_observation()
-
-        def _apply(self, efforts: np.ndarray):
-            """One control step with ``efforts`` (N m); ends the episode when it is over."""
-            self._efforts = efforts
-            _, reward, _, _, info = self.env.step_efforts(efforts[None, :])
-            self._return += float(reward[0])
-            self._length += int(info['active'][0])
-            self._failure |= bool(info['failure'][0])
-            self._steps += 1
-            cap = self._max_steps or self.task.max_episode_steps
-            if self.env.episode_done[0] or self._steps >= cap:
-                self._running = False
-                self._awaiting = False
-                self._publish_state()
-                self._publish_result()
-                return False
-            return True
-
-        def _publish_result(self):
-            msg = Float64MultiArray()
-            msg.layout.dim = self._result_dim
-            msg.data = [self._return, float(self._length), float(self._failure),
-                        float(self._seed), float(self.episode_id)]
-            self._result_pub.publish(msg)
-            self.get_logger().debug(f'episode {self.episode_id} ended: return '
-                                    f'{self._return:.6g}, {self._length} steps')
+            if out.result is not None:
+                msg = Float64MultiArray()
+                msg.layout.dim = self._result_dim
+                msg.data = out.result.as_list()
+                self._result_pub.publish(msg)
+                self.get_logger().debug(
+                    f'episode {out.result.episode_id} ended: return '
+                    f'{out.result.episode_return:.6g}, {out.result.length} steps')
 
         def _publish_state(self):
             """Publish the current instant: /joint_states and /imu first (what a lockstep
@@ -329,15 +339,15 @@ def _make_node_class():
             while it has a subscriber (a lockstep evaluation does not pay for them). The
             message objects are made once and refilled (publish() serialises them at
             once)."""
-            t = telemetry_from_env(self.env, 0, self._efforts)
-            stamp = _time_msg(t.time_s)
-            self._observation_stamp = f'{stamp.sec}.{stamp.nanosec:09d}'
+            t = telemetry_from_env(self.env, 0, self.loop.efforts)
+            stamp = _time_msg(self.loop.observation_ns)
             joints, imu = self._joint_msg, self._imu_msg
             joints.header.stamp = stamp
             joints.position = _doubles(t.joint_position)
             joints.velocity = _doubles(t.joint_velocity)
             joints.effort = _doubles(t.joint_effort)
-            imu.header.stamp = stamp
+            imu.header.stamp = (_time_msg(self.loop.observation_ns + self._imu_offset_ns)
+                                if self._imu_offset_ns else stamp)
             o = imu.orientation
             o.x, o.y, o.z, o.w = (float(v) for v in t.imu_orientation_xyzw)
             g = imu.angular_velocity
@@ -374,7 +384,7 @@ def _make_node_class():
                 tf.transform.rotation = q
                 self._tf_pub.publish(self._tf_msg)
 
-        # -- commands ------------------------------------------------------------------
+        # -- events --------------------------------------------------------------------
         def _on_command(self, msg):
             try:
                 data = np.array(msg.data, dtype=np.float64)
@@ -387,99 +397,47 @@ def _make_node_class():
                     f'dropped a command on {self._command_topic}: {problem} '
                     f'({self.dropped_commands} dropped so far)', throttle_duration_sec=1.0)
                 return
+            loop = self.loop
+            tripped, ignored = loop.watchdog_tripped, loop.ignored_commands
             if self.mode == 'realtime':
-                self._efforts = data
-                self._last_command_ns = self.get_clock().now().nanoseconds
-                if self._watchdog_tripped:
-                    self._watchdog_tripped = False
+                self._publish(loop.command(data, now_ns=self._now_ns()))
+                if tripped and not loop.watchdog_tripped:
                     self.get_logger().info('commands are back')
                 return
-            answers = command_stamp(msg)
-            if self._reset_due_ns is not None:  # the answer to the last observation
-                self.ignored_commands += 1
-                self._start_episode()
-                return
-            if answers is not None and answers != self._observation_stamp:
-                # a late answer to an observation of an episode that has ended: never let it
-                # drive the new episode (the controller stamps its commands, see below)
-                self.ignored_commands += 1
-                return
-            if not self._awaiting:
-                self.ignored_commands += 1
-                self.get_logger().debug('command ignored: no observation awaits one')
-                return
-            if self.paused and self._step_budget == 0:
-                self._pending = data
-                return
-            self._lockstep_step(data)
-
-        def _lockstep_step(self, efforts):
-            self._awaiting = False
-            if self.paused:
-                self._step_budget -= 1
-            if self._apply(efforts):
-                self._awaiting = True
-                self._publish_state()
+            self._publish(loop.command(data, command_stamp(msg)))
+            if loop.ignored_commands != ignored:
+                self.get_logger().debug('command ignored: it answers no awaited observation')
 
         def _on_timer(self):
-            if self.paused and self._step_budget == 0:
-                return
-            if not self._running:
-                self._start_episode()
-                return
-            if self.paused:
-                self._step_budget -= 1
-            now = self.get_clock().now().nanoseconds
-            timeout = self.get_parameter('command_timeout_s').value
-            if self._last_command_ns is None or now - self._last_command_ns > timeout * 1e9:
-                if not self._watchdog_tripped and self._last_command_ns is not None:
-                    self.get_logger().warn(f'no command for {timeout:g} s: zero efforts')
-                self._watchdog_tripped = self._last_command_ns is not None
-                self._efforts = np.zeros(self.task.act_dim)
-            if self._apply(self._efforts):
-                self._publish_state()
+            loop = self.loop
+            tripped = loop.watchdog_tripped
+            self._publish(loop.tick(self._now_ns()))
+            if loop.watchdog_tripped and not tripped:
+                self.get_logger().warn(f'no command for {loop.command_timeout_s:g} s: '
+                                       'zero efforts')
 
-        # -- services ------------------------------------------------------------------
         def _on_reset(self, request, response):
-            seed = int(self.get_parameter('episode_seed').value)
-            if self._reset_due_ns is not None:
-                pass  # already waiting for the in-flight command; the reset stays due
-            elif self.mode == 'lockstep' and self._awaiting:
-                # The command for the current observation may be on its way: a reset now
-                # would apply it to the new episode's first step. Take it (and drop it)
-                # first, or give up waiting after command_timeout_s.
-                self._awaiting = False
-                timeout = self.get_parameter('command_timeout_s').value
-                self._reset_due_ns = self.get_clock().now().nanoseconds + int(timeout * 1e9)
-                self._running = False
-            else:
-                self._start_episode()
+            seed = self.loop.episode_seed
+            self._publish(self.loop.reset(self._now_ns()))
             response.success = True
-            response.message = f'episode {self.episode_id + (self._reset_due_ns is not None)} ' \
-                               f'seed {seed}'
+            response.message = f'episode {self.loop.requested_episode_id} seed {seed}'
             return response
 
         def _on_pause(self, request, response):
-            self.paused = bool(request.data)
-            self._step_budget = 0
-            if not self.paused and self._pending is not None:
-                pending, self._pending = self._pending, None
-                self._lockstep_step(pending)
+            self._publish(self.loop.pause(bool(request.data)))
             response.success = True
-            response.message = 'paused' if self.paused else 'running'
+            response.message = 'paused' if self.loop.paused else 'running'
             return response
 
         def _on_step(self, request, response):
-            if not self.paused:
+            if not self.loop.paused:
                 response.success = False
                 response.message = 'the sim is running; pause it (~/pause true) to step'
                 return response
-            self._step_budget += int(self.get_parameter('step_count').value)
+            allowed = self.loop.step_budget + self.loop.step_count  # before a held command
+            self._publish(self.loop.step())
             response.success = True
-            response.message = f'{self._step_budget} steps allowed'
-            if self._pending is not None and self._awaiting:
-                pending, self._pending = self._pending, None
-                self._lockstep_step(pending)
+            response.message = f'{allowed} steps allowed'
             return response
 
     return SimNode
