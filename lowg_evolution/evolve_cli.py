@@ -47,6 +47,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--attach', action='store_true',
                    help='with --graph: drive the sim and controller already running (a '
                    'launch file) instead of starting them')
+    p.add_argument('--ray', metavar='local|auto|HOST:PORT',
+                   help='evaluate on Ray workers: a private instance on loopback (local), '
+                   "the cluster `ray start` left here (auto) or a head's HOST:PORT; same "
+                   "results as without (needs pip install '.[ray]')")
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     return p
 
@@ -67,6 +71,8 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(ros_args_stripped(argv))
     if args.resume and args.force:
         raise ValueError('--resume and --force exclude each other')
+    if args.ray and args.graph:
+        raise ValueError('--ray and --graph exclude each other')
     if args.attach and not args.graph:
         raise ValueError('--attach needs --graph')
     if args.graphs != 1 and not args.graph:
@@ -110,9 +116,12 @@ class _CtrlC:
 
 
 def _run(args, config) -> int:
+    factory = graph_factory(args.attach, args.graphs) if args.graph else None
+    if args.ray:  # Ray is imported only here
+        from lowg_evolution.ray_evaluation import ray_evaluator_factory, stderr_note
+        factory = ray_evaluator_factory(args.ray, progress=stderr_note)
     evolution = Evolution(config, args.out, resume=args.resume, force=args.force,
-                          evaluator_factory=(graph_factory(args.attach, args.graphs)
-                                             if args.graph else None))
+                          evaluator_factory=factory)
     ctrl_c = _CtrlC()
     previous = signal.getsignal(signal.SIGINT) \
         if threading.current_thread() is threading.main_thread() else None
