@@ -429,7 +429,10 @@ class RayEvaluator:
 def ray_evaluator_factory(address: str, *, threads_per_worker: int = 1, progress=None):
     """An ``evaluator_factory`` for :class:`~lowg_evolution.evolution.Evolution`: the run's
     evaluator on Ray at ``address``; a local instance takes ``cfg.threads`` CPUs (default
-    all). The evaluator owns its session and shuts it down on close."""
+    all). The evaluator owns its session and shuts it down on close. A malformed address
+    is refused at once."""
+    parse_address(address)
+
     def factory(task, policy, cfg):
         session = RaySession(address, cpus=cfg.threads)
         try:
