@@ -126,7 +126,10 @@ def load_file(cls: type, path, *, base: Any = None):
 
 def _build(cls: type, data: Any, key: str, base: Any):
     if not isinstance(data, Mapping):
-        raise invalid(key or 'the file', f'a mapping of {_section_name(cls)} settings', data)
+        expected = f'a mapping of {_section_name(cls)} settings'
+        if not key:  # the whole file
+            raise ConfigError(f'expected {expected}, got {_got(data)}')
+        raise invalid(key, expected, data)
     hints = _type_hints(cls)
     known = {f.name: f for f in dataclasses.fields(cls) if f.init}
     values = {}

@@ -240,6 +240,6 @@ def test_load_file_of_an_empty_file_gives_the_defaults(tmp_path):
     path.write_text('# only comments\n')
     assert load_file(Example, path) == Example()
     path.write_text('- 1\n- 2\n')
-    with pytest.raises(ConfigError, match=r'the file: expected a mapping of Example settings, '
+    with pytest.raises(ConfigError, match=r'empty.yaml: expected a mapping of Example settings, '
                                           r'got a list \(\[1, 2\]\)'):
         load_file(Example, path)
