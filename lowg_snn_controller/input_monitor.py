@@ -65,35 +65,41 @@ def joint_reading(names, position, velocity,
     by name into ``joint_order`` (extra joints are ignored). BadReadingError: a joint of
     ``joint_order`` missing, fields of different lengths, a NaN or an infinity."""
     names = list(names)
-    position = np.asarray(position, dtype=np.float64)
-    velocity = np.asarray(velocity, dtype=np.float64)
-    if position.shape != (len(names),) or velocity.shape != (len(names),):
-        raise BadReadingError(f'{len(names)} joint names but {position.size} positions and '
-                         f'{velocity.size} velocities (expected one of each per name)')
+    try:
+        values = np.array((position, velocity), dtype=np.float64)  # (2, joints)
+    except ValueError:  # of different lengths
+        values = None
+    if values is None or values.shape != (2, len(names)):
+        raise BadReadingError(f'{len(names)} joint names but {len(position)} positions and '
+                              f'{len(velocity)} velocities (expected one of each per name)')
     if names != list(joint_order):
         missing = [name for name in joint_order if name not in names]
         if missing:
             raise BadReadingError(f'joint state lacks {", ".join(missing)} (expected all of '
-                             f'{len(joint_order)} actuated joints, any order)')
-        order = [names.index(name) for name in joint_order]
-        position, velocity = position[order], velocity[order]
-    for field_name, values in (('position', position), ('velocity', velocity)):
-        if not np.isfinite(values).all():
-            bad = [joint_order[i] for i in np.flatnonzero(~np.isfinite(values))]
-            raise BadReadingError(f'non-finite joint {field_name} (NaN/inf) for {", ".join(bad)}')
-    return JointReading(position, velocity)
+                                  f'{len(joint_order)} actuated joints, any order)')
+        values = values[:, [names.index(name) for name in joint_order]]
+    if not np.isfinite(values).all():
+        for field_name, row in zip(('position', 'velocity'), values):
+            bad = [joint_order[i] for i in np.flatnonzero(~np.isfinite(row))]
+            if bad:
+                raise BadReadingError(f'non-finite joint {field_name} (NaN/inf) for '
+                                      f'{", ".join(bad)}')
+    return JointReading(values[0], values[1])
 
 
 def imu_reading(orientation_xyzw, angular_velocity, linear_acceleration) -> ImuReading:
-    """The reading of an Imu's fields. BadReadingError: a NaN or an infinity in any of them."""
-    reading = ImuReading(np.asarray(orientation_xyzw, dtype=np.float64),
-                         np.asarray(angular_velocity, dtype=np.float64),
-                         np.asarray(linear_acceleration, dtype=np.float64))
-    for field_name, values in (('orientation', reading.orientation_xyzw),
-                               ('angular_velocity', reading.angular_velocity),
-                               ('linear_acceleration', reading.linear_acceleration)):
-        if not np.isfinite(values).all():
-            raise BadReadingError(f'non-finite IMU {field_name} (NaN/inf)')
+    """The reading of an Imu's fields. BadReadingError: a NaN or an infinity in any."""
+    values = np.array((*orientation_xyzw, *angular_velocity, *linear_acceleration),
+                      dtype=np.float64)
+    if values.shape != (10,):
+        raise BadReadingError(f'{values.size} IMU values, expected 4 + 3 + 3')
+    reading = ImuReading(values[0:4], values[4:7], values[7:10])
+    if not np.isfinite(values).all():
+        for field_name, part in (('orientation', reading.orientation_xyzw),
+                                 ('angular_velocity', reading.angular_velocity),
+                                 ('linear_acceleration', reading.linear_acceleration)):
+            if not np.isfinite(part).all():
+                raise BadReadingError(f'non-finite IMU {field_name} (NaN/inf)')
     return reading
 
 
