@@ -10,9 +10,9 @@ With ``evolve:=true`` the sim runs in lockstep without autostart and the evoluti
 its ``genome_path`` parameter; ``genome`` must then hold a genome of the evolved
 architecture (any, e.g. from a short headless ``lowg-evolve`` run).
 
-Without ``launch`` (this repository's tests): ``python -m lowg_rover_sim.graph`` starts
-the sim and the controller as supervised processes, and ``lowg-evolve --graph`` starts
-its own.
+Without ``launch`` (this repository's tests): ``python -m lowg_evolution.graph_supervisor``
+starts the sim and the controller as supervised processes, and ``lowg-evolve --graph``
+starts its own.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess

@@ -1,8 +1,8 @@
-"""The evolution node: drives episodes on the ROS graph (thin; no optimizer in here).
+"""The graph client: the evolution's side of the ROS graph (thin; no optimizer in here).
 
-:class:`EvolutionClient` is an rclpy node in a context of its own (no signal handlers:
-Ctrl-C stays a KeyboardInterrupt of the calling program) that, through standard
-interfaces only:
+:class:`GraphClient` owns the evolution node (``lowg_evolution``, an rclpy node in a
+context of its own with no signal handlers: Ctrl-C stays a KeyboardInterrupt of the
+calling program) and, through standard interfaces only:
 
 - swaps the controller's genome: ``/lowg_controller/set_parameters``
   (rcl_interfaces/SetParameters, ``genome_path``); a refusal raises ValueError with the
@@ -34,7 +34,7 @@ SIM = 'lowg_sim'
 CONTROLLER = 'lowg_controller'
 
 
-class EvolutionClient:
+class GraphClient:
     """Episodes on a running sim + controller graph (see the module docstring)."""
 
     def __init__(self, *, timeout_s: float = 10.0, node_name: str = 'lowg_evolution',
@@ -52,7 +52,7 @@ class EvolutionClient:
 
         default_loopback()
         if os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST':
-            # as lowg_rover_sim.graph.Graph does for the nodes: shared memory only
+            # as lowg_evolution.graph_supervisor.Graph does for the nodes: shared memory only
             os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'SHM')
         self.timeout_s = float(timeout_s)
         self._describe = describe or (lambda: '')

@@ -2,12 +2,13 @@
 controller as separate ROS 2 node processes in lockstep.
 
 ``GraphEvaluator(task, policy, ...)`` starts ``lowg_rover_sim.sim_node`` (lockstep) and
-``lowg_snn_controller.controller_node`` as subprocesses (``lowg_rover_sim.graph.Graph``,
-same ``ROS_DOMAIN_ID`` as this process) and an evolution node of its own
-(``EvolutionClient``). ``evaluate(genomes (P, G), seeds (E,))`` runs, for each genome,
-a genome swap (the genome written to a file, handed over as the controller's
-``genome_path`` parameter), then for each seed a sim reset with that ``episode_seed``
-and the episode in lockstep, and returns the sim's per-episode results as
+``lowg_snn_controller.controller_node`` as subprocesses
+(``lowg_evolution.graph_supervisor.Graph``, same ``ROS_DOMAIN_ID`` as this process) and
+an evolution node of its own (``lowg_evolution.graph_client.GraphClient``).
+``evaluate(genomes (P, G), seeds (E,))`` runs, for each genome, a genome swap (the
+genome written to a file, handed over as the controller's ``genome_path`` parameter),
+then for each seed a sim reset with that ``episode_seed`` and the episode in lockstep,
+and returns the sim's per-episode results as
 ``EpisodeResults``: the same returns as ``BatchEvaluator`` to rounding (the physics and
 observations are bit-identical; only the energy term sees ``effort / limit`` instead of
 the action).
@@ -64,9 +65,9 @@ class GraphEvaluator:
 
             raise UserError('evaluation through the ROS graph needs rclpy: install the .[ros] '
                             'extra or source a ROS 2 Jazzy install') from None
-        from lowg_evolution.evolution_node import EvolutionClient
-        from lowg_rover_sim.graph import controller_command, Graph, sim_command
-        from lowg_rover_sim.sim_node import ROVER_TASKS
+        from lowg_evolution.graph_client import GraphClient
+        from lowg_evolution.graph_supervisor import controller_command, Graph, sim_command
+        from lowg_rover_sim.spec import ALL_ROVER_TASKS as ROVER_TASKS
         from lowg_snn_controller.genome_file import save_genome
 
         if task not in ROVER_TASKS:
@@ -94,7 +95,7 @@ class GraphEvaluator:
         self.graph = None
         self.clients = []
         if attach:
-            self.clients = [EvolutionClient(timeout_s=timeout_s,
+            self.clients = [GraphClient(timeout_s=timeout_s,
                                             describe=lambda: 'an attached graph')]
             self.clients[0].wait_for_graph(startup_timeout_s)
             if steps:
@@ -117,7 +118,7 @@ class GraphEvaluator:
 
                 raise GraphError(f'the graph did not come up:\n{self.graph.describe()}')
             for namespace in namespaces:
-                client = EvolutionClient(timeout_s=timeout_s, describe=self.graph.describe,
+                client = GraphClient(timeout_s=timeout_s, describe=self.graph.describe,
                                          namespace=namespace)  # /<namespace>/lowg_evolution
                 self.clients.append(client)
                 client.wait_for_graph(startup_timeout_s, alive=lambda: not self.graph.exited())

@@ -1,6 +1,8 @@
-"""The ROS graph without ``launch``: the nodes as supervised subprocesses.
+"""The process supervisor of the ROS graph: the nodes as supervised subprocesses.
 
-``python -m lowg_rover_sim.graph --task moon --genome best.npz [--mode realtime]`` starts
+A tool on top of the layers (it starts the sim and the controller nodes, it imports
+neither). ``python -m lowg_evolution.graph_supervisor --task moon --genome best.npz
+[--mode realtime]`` starts
 the sim and the controller node, each its own process (``sys.executable -m ...``, the
 environment inherited: ``ROS_DOMAIN_ID``, and ``ROS_AUTOMATIC_DISCOVERY_RANGE`` defaulted
 to ``LOCALHOST``, and then ``FASTDDS_BUILTIN_TRANSPORTS`` to ``SHM``). SIGINT/SIGTERM
@@ -185,14 +187,16 @@ def _is_stopped(pid: int) -> bool:
 
 def main(argv=None) -> int:
     from lowg_rover_sim.cli import cli_errors
-    from lowg_rover_sim.sim_node import MODES, ROVER_TASKS
+    from lowg_rover_sim.sim_loop import MODES
+    from lowg_rover_sim.spec import ALL_ROVER_TASKS
 
     @cli_errors
     def _main():
         parser = argparse.ArgumentParser(
-            prog='lowg-graph', description='Start the sim and controller nodes as '
-            'supervised processes (the ROS graph without launch).')
-        parser.add_argument('--task', default='moon', choices=ROVER_TASKS)
+            prog='python -m lowg_evolution.graph_supervisor',
+            description='Start the sim and controller nodes as supervised processes (the '
+            'ROS graph without launch).')
+        parser.add_argument('--task', default='moon', choices=ALL_ROVER_TASKS)
         parser.add_argument('--genome', required=True, help='genome file (.npz)')
         parser.add_argument('--mode', default='realtime', choices=MODES)
         parser.add_argument('--seed', type=int, default=None)
@@ -220,7 +224,7 @@ def main(argv=None) -> int:
         if stopping:
             return 0
         name, code = next(iter(ended.items()))
-        print(f'lowg-graph: {name} exited with status {code}; stopped the others',
+        print(f'graph_supervisor: {name} exited with status {code}; stopped the others',
               file=sys.stderr)
         return code
 

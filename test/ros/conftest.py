@@ -13,6 +13,6 @@ os.environ['ROS_DOMAIN_ID'] = os.environ.get('LOWG_TEST_ROS_DOMAIN_ID',
 
 pytest.importorskip('rclpy', reason='needs real rclpy (the .[ros] extra)')
 
-from lowg_rover_sim.graph import clean_shared_memory  # noqa: E402 - after the environment
+from lowg_evolution.graph_supervisor import clean_shared_memory  # noqa: E402 - after the environment
 
 clean_shared_memory()  # segments that nodes killed in an earlier run left behind

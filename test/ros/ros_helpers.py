@@ -3,7 +3,7 @@ import time
 
 import numpy as np
 
-from lowg_rover_sim.graph import controller_command, Graph, sim_command
+from lowg_evolution.graph_supervisor import controller_command, Graph, sim_command
 from lowg_snn_controller import make_policy, save_genome
 
 TASK = 'moon'

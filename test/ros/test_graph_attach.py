@@ -9,7 +9,7 @@ from ros_helpers import snn_policy, TASK
 
 from lowg_evolution.evaluation import BatchEvaluator
 from lowg_evolution.graph_evaluator import GraphEvaluator
-from lowg_rover_sim.graph import controller_command, Graph, sim_command
+from lowg_evolution.graph_supervisor import controller_command, Graph, sim_command
 from lowg_snn_controller import save_genome
 
 pytestmark = pytest.mark.ros

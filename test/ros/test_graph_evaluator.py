@@ -115,7 +115,7 @@ def test_graph_count_validated(policy, kwargs, message):
 
 
 def test_namespace_must_be_absolute():
-    from lowg_rover_sim.graph import sim_command
+    from lowg_evolution.graph_supervisor import sim_command
 
     assert sim_command(TASK, namespace='/lowg_3')[-3:] == ['--ros-args', '-r', '__ns:=/lowg_3']
     with pytest.raises(ValueError, match='absolute'):

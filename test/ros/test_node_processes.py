@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from ros_helpers import Probe, snn_policy, start_graph, TASK, wait_until, write_genome
 
-from lowg_evolution.evolution_node import EvolutionClient
+from lowg_evolution.graph_client import GraphClient
 from lowg_evolution.graph_evaluator import GraphEvaluator
 
 pytestmark = pytest.mark.ros
@@ -19,7 +19,7 @@ pytestmark = pytest.mark.ros
 
 def _wait_up(graph, names=('sim', 'controller'), timeout_s=30.0):
     assert graph.wait_ready(timeout_s), graph.describe()
-    client = EvolutionClient(timeout_s=timeout_s, describe=graph.describe)
+    client = GraphClient(timeout_s=timeout_s, describe=graph.describe)
     try:
         if 'controller' in names:
             client.wait_for_graph(timeout_s, alive=lambda: not graph.exited())
@@ -89,7 +89,7 @@ def test_silent_controller_is_a_clear_timeout(tmp_path):
     try:
         probe.node.create_subscription(JointState, '/joint_states', lambda msg: None, 10)
         _wait_up(graph, names=('sim',))
-        client = EvolutionClient(timeout_s=1.5, describe=graph.describe)
+        client = GraphClient(timeout_s=1.5, describe=graph.describe)
         assert client._set_sim.wait_for_service(timeout_sec=20)
         start = time.monotonic()
         with pytest.raises(TimeoutError, match='controller sent no commands'):

@@ -5,7 +5,7 @@ import subprocess
 import sys
 import time
 
-from lowg_rover_sim.graph import clean_shared_memory
+from lowg_evolution.graph_supervisor import clean_shared_memory
 from lowg_rover_sim.node_runner import TEARDOWN_GRACE_S
 
 HANGING_NODE = """
