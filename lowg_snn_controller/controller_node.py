@@ -231,9 +231,12 @@ def _make_node_class():
                 if step.new_episode:
                     self._start_episode()
                 if self._stale_since_s is not None:
+                    waited = now - self._stale_since_s
                     self.get_logger().info(
-                        f'fresh input after {now - self._stale_since_s:.2f} s without: '
-                        'control resumes with a new episode')
+                        f'inputs fresh after {waited:.2f} s: control starts' if
+                        self.core.episodes == 1 and not self.inputs.counters.stale_periods
+                        else f'fresh input after {waited:.2f} s without: control resumes '
+                        'with a new episode')
                     self._stale_since_s = None
                 self._publish(array.array('d', self.core.efforts(step.observation).tobytes()))
 
