@@ -14,9 +14,10 @@ the same, bit for bit, with any number of threads.
 - :class:`ThreadedPhysics` (the Gymnasium benchmarks): per environment, the row is loaded,
   ``mj_step`` runs ``frame_skip`` times and ``mj_rnePostConstraint`` after them where the
   task observes contact forces, exactly as Gymnasium steps its persistent ``MjData`` (the
-  warm start is part of the row). With several threads the loop over environments is
-  compiled (:mod:`.physics_kernels`) and holds no GIL; with one it is the Python loop,
-  which times ``mj_step`` alone.
+  warm start is part of the row). The Python loop (``ThreadedPhysics._run``) is the
+  definition and runs on one thread, where it times ``mj_step`` alone; with several
+  threads its compiled form (:mod:`.physics_kernels`: the same calls, the same bits)
+  steps each chunk and holds no GIL.
 
 ``step`` returns the seconds to count as physics: the wall time of the parallel step, or
 with one Python thread only the time inside ``mj_step`` (the single-thread reference of
@@ -33,6 +34,7 @@ import mujoco
 from mujoco.batch import Batch, SimulationError
 import numpy as np
 
+from lowg_rover_sim import physics_kernels
 from lowg_rover_sim.tasks import StepBuffers, Task
 
 INTEGRATION = mujoco.mjtState.mjSTATE_INTEGRATION.value
@@ -111,11 +113,7 @@ class ThreadedPhysics:
         self._pool, self._chunk = None, self._python_chunk
         if threads > 1:
             self._pool = ThreadPoolExecutor(threads - 1, thread_name_prefix='lowg-physics')
-            try:
-                from lowg_rover_sim import physics_kernels
-                self._chunk = functools.partial(physics_kernels.run, self)
-            except ImportError:  # no numba: the Python loop, same results
-                pass
+            self._chunk = functools.partial(physics_kernels.run, self)
 
     def bind(self, buf: StepBuffers) -> None:
         nq, nv = self.model.nq, self.model.nv

@@ -4,8 +4,7 @@ The loop over environments calls MuJoCo's C functions (``mj_setState``, ``mj_ste
 ``mj_rnePostConstraint``, ``mj_getState``, ``mju_copy``) through ctypes from a numba
 ``nogil`` function, so that physics threads never wait on each other for the GIL between
 two ``mj_step`` calls. The calls and their order are exactly those of the Python loop,
-so the results are the same bits. Imported only when a threaded Gymnasium batch is made;
-without numba or the library (``ImportError``) the Python loop runs instead.
+so the results are the same bits (tested).
 
 An engine error (``mju_error``: a MuJoCo bug or a broken model, never an instability,
 which MuJoCo reports as a warning and the vector env as a failed episode) cannot become
@@ -31,7 +30,8 @@ def _mujoco_library() -> ctypes.CDLL:
         found = sorted(glob.glob(os.path.join(folder, pattern)))
         if found:
             return ctypes.CDLL(found[0])
-    raise ImportError(f'no libmujoco in {folder}')
+    raise OSError(f'no libmujoco beside the mujoco bindings in {folder} '
+                  '(expected the library of the mujoco wheel)')
 
 
 def _function(library: ctypes.CDLL, name: str, *argtypes):

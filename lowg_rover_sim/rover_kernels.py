@@ -1,11 +1,16 @@
 """Compiled (numba) reward, termination and observation of the rover task, one pass per row.
 
-The numpy code in :class:`~lowg_rover_sim.tasks.RoverTask` is the definition; this kernel
-computes the same numbers in the same operation order, so the results are the same bits
-(tested), in one pass over the rows instead of a few dozen numpy calls, each of which
-reads the batch again from memory the physics threads have just written. The vector env
-uses it for a rover batch in which every environment stepped (the common case); masked
-steps and a machine without numba take the numpy path. Module level, so that numba's
+The NumPy code of :class:`~lowg_rover_sim.tasks.RoverTask` (``observe``, ``reward``) is
+the definition; this kernel computes the same numbers in one pass over the rows instead
+of a few dozen NumPy calls, each of which reads the batch again from memory the physics
+threads have just written. ``RoverTask.step_outputs`` runs it for every rover step.
+
+Its operations are the definition's, with two sums in an order of their own: the energy
+adds the squared actions in NumPy's pairwise order (:func:`numpy_row_sum`, which is what
+``np.sum(.., axis=1)`` does on a C-ordered array; an F-ordered one NumPy sums left to
+right), the impact adds the limbs left to right (NumPy's order for eight numbers depends
+on their layout too). So the results are the definition's bits, except in those two terms
+where the orders differ, which agree to rounding (tested). Module level, so that numba's
 on-disk cache finds the kernel again in the next process.
 """
 import numba
@@ -48,8 +53,8 @@ def rover_step_outputs(qpos, qvel, sensordata, sensor_max, x_before, actions, dt
                        survival_reward, limb_touch, body_touch, wheel_touch,
                        obs_qpos, obs_qvel, obs_sensors, terms, touched, finite, obs,
                        x_velocity):
-    """Fill, per row: ``terms`` (4, N) forward, energy (actions summed pairwise, as numpy
-    does), impact (limbs summed left to right), survive; ``touched``;
+    """Fill, per row: ``terms`` (4, N) forward, energy (actions summed pairwise, as NumPy
+    does on C-ordered rows), impact (limbs summed left to right), survive; ``touched``;
     ``finite`` (qpos and qvel sums finite); ``obs`` (N, 35) from the qpos, qvel and
     sensordata addresses ``obs_*``; ``x_velocity`` (m/s). See ``RoverTask.reward``."""
     n_limbs, n_act = limb_touch.size, actions.shape[1]

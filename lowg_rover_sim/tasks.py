@@ -1,4 +1,6 @@
-"""The tasks: the rover in its worlds (thesis 4.5) and Gymnasium's v5 benchmarks (4.4).
+"""The tasks: the rover in its worlds (thesis 4.5, :class:`RoverTask`) and Gymnasium's v5
+benchmarks (4.4, :mod:`lowg_rover_sim.benchmark_tasks`), built by name with
+:func:`make_task`.
 
 A task owns a compiled MuJoCo model and computes, for a whole batch at once, the
 observation, the named reward terms and the termination from the per-environment
@@ -7,12 +9,12 @@ Nothing here steps physics; nothing here imports ROS.
 """
 from dataclasses import dataclass
 import functools
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from lowg_rover_sim.config import load_sim_config, load_worlds, SimConfig, WorldConfig
+from lowg_rover_sim.rover_kernels import rover_step_outputs
 from lowg_rover_sim.rover_model import build_rover_model, rover_index
 from lowg_rover_sim.spec import ROVER_TASKS, VARIANT_TASKS
 
@@ -230,140 +232,45 @@ class RoverTask(Task):
         return obs
 
     def step_outputs(self, buf, x_before, actions):
-        """As :meth:`Task.step_outputs`, in one compiled pass over the rows
-        (:mod:`.rover_kernels`, the same bits); the numpy path without numba."""
-        kernel = _rover_kernel()
-        if kernel is None:
-            return super().step_outputs(buf, x_before, actions)
+        """As :meth:`Task.step_outputs` (:meth:`observe` and :meth:`reward`, the definition),
+        in one compiled pass over the rows (``rover_kernels.rover_step_outputs``): the same
+        numbers, the same bits except for the order of two sums (tested)."""
         world, i, n = self.world, self.index, buf.qpos.shape[0]
         terms, touched = np.empty((len(self.reward_terms), n)), np.empty(n, dtype=bool)
         finite, obs, x_velocity = np.empty(n, dtype=bool), np.empty((n, self.obs_dim)), \
             np.empty(n)
-        kernel(buf.qpos, buf.qvel, buf.sensordata, buf.sensor_max, x_before,
-               np.ascontiguousarray(actions, dtype=np.float64), self.dt_s,
-               world.reward.forward_weight, world.energy_weight, world.impact_weight,
-               world.impact_threshold_n, world.reward.survival_reward, i.limb_touch,
-               i.body_touch, i.wheel_touch, *self._obs_addresses, terms, touched, finite,
-               obs, x_velocity)
+        rover_step_outputs(
+            buf.qpos, buf.qvel, buf.sensordata, buf.sensor_max, x_before,
+            np.ascontiguousarray(actions, dtype=np.float64), self.dt_s,
+            world.reward.forward_weight, world.energy_weight, world.impact_weight,
+            world.impact_threshold_n, world.reward.survival_reward, i.limb_touch,
+            i.body_touch, i.wheel_touch, *self._obs_addresses, terms, touched, finite, obs,
+            x_velocity)
         return StepOutputs(dict(zip(self.reward_terms, terms)), touched, obs, x_velocity,
                            finite)
 
     def reward(self, buf, x_before, actions):
         world, i = self.world, self.index
         x_velocity = (self.x_position(buf) - x_before) / self.dt_s
-        force = buf.sensor_max[:, i.limb_touch]
-        # the sums' order is fixed, whatever the arrays' layout (numpy's row sum of a
-        # C-ordered array is pairwise, of an F-ordered one left to right), so that the
-        # compiled kernel can give the same bits: limbs left to right, actions pairwise
-        parts = np.maximum(force - world.impact_threshold_n, 0.0)
-        excess = parts[:, 0].copy()
-        for k in range(1, parts.shape[1]):
-            excess += parts[:, k]
+        excess = np.maximum(buf.sensor_max[:, i.limb_touch] - world.impact_threshold_n, 0.0)
         touched = (buf.sensor_max[:, i.body_touch] > 0) | (buf.sensor_max[:, i.wheel_touch] > 0)
         terms = {
             'reward_forward': world.reward.forward_weight * x_velocity,
-            'reward_energy': -world.energy_weight * np.square(
-                np.ascontiguousarray(actions)).sum(axis=1),
-            'reward_impact': -world.impact_weight * excess,
+            'reward_energy': -world.energy_weight * np.sum(np.square(actions), axis=1),
+            'reward_impact': -world.impact_weight * np.sum(excess, axis=1),
             'reward_survive': np.where(touched, 0.0, world.reward.survival_reward),
         }
         return terms, touched
-
-
-_KERNEL = []
-
-
-def _rover_kernel():
-    """``rover_kernels.rover_step_outputs``, or None without numba (imported once)."""
-    if not _KERNEL:
-        try:
-            from lowg_rover_sim.rover_kernels import rover_step_outputs
-        except ImportError:
-            rover_step_outputs = None
-        _KERNEL.append(rover_step_outputs)
-    return _KERNEL[0]
-
-
-class GymnasiumTask(Task):
-    """A Gymnasium v5 MuJoCo benchmark, batched, with its model, observation, reward and
-    termination unchanged (``gymnasium.make('<Name>-v5')``'s defaults)."""
-
-    def __init__(self, name: str):
-        from gymnasium.envs.mujoco import ant_v5, half_cheetah_v5, swimmer_v5
-
-        module, xml = {'swimmer': (swimmer_v5, 'swimmer.xml'),
-                       'halfcheetah': (half_cheetah_v5, 'half_cheetah.xml'),
-                       'ant': (ant_v5, 'ant.xml')}[name]
-        self.name = name
-        path = Path(module.__file__).parent / 'assets' / xml
-        self.model = mujoco.MjModel.from_xml_path(str(path))
-        self.frame_skip = {'swimmer': 4, 'halfcheetah': 5, 'ant': 5}[name]
-        self.default_reset_noise_scale = 0.1
-        data = mujoco.MjData(self.model)
-        self._init_qpos = data.qpos.copy()
-        self._init_qvel = data.qvel.copy()
-        self.needs_cfrc_ext = name == 'ant'
-        self.main_body = 1
-        if name == 'swimmer':
-            self.obs_dim = self.model.nq - 2 + self.model.nv
-            self.reward_terms = ('reward_forward', 'reward_ctrl')
-        elif name == 'halfcheetah':
-            self.obs_dim = self.model.nq - 1 + self.model.nv
-            self.reward_terms = ('reward_forward', 'reward_ctrl')
-        else:
-            self.obs_dim = self.model.nq - 2 + self.model.nv + (self.model.nbody - 1) * 6
-            self.reward_terms = ('reward_forward', 'reward_ctrl', 'reward_contact',
-                                 'reward_survive')
-
-    def initial_state(self, rng, noise_scale):
-        """As Gymnasium's ``reset_model``: uniform qpos noise; qvel noise uniform (Swimmer)
-        or scale * standard normal (HalfCheetah, Ant)."""
-        qpos = self._init_qpos + rng.uniform(-noise_scale, noise_scale, self.model.nq)
-        if self.name == 'swimmer':
-            qvel = self._init_qvel + rng.uniform(-noise_scale, noise_scale, self.model.nv)
-        else:
-            qvel = self._init_qvel + noise_scale * rng.standard_normal(self.model.nv)
-        return qpos, qvel
-
-    def observe(self, buf, rows=slice(None)):
-        qpos, qvel = buf.qpos[rows], buf.qvel[rows]
-        if self.name == 'halfcheetah':
-            return np.concatenate([qpos[:, 1:], qvel], axis=1)
-        if self.name == 'swimmer':
-            return np.concatenate([qpos[:, 2:], qvel], axis=1)
-        contact = np.clip(buf.cfrc_ext[rows][:, 1:], -1.0, 1.0).reshape(qpos.shape[0], -1)
-        return np.concatenate([qpos[:, 2:], qvel, contact], axis=1)
-
-    def x_position(self, buf):
-        """Ant: the torso's ``xpos`` (as Gymnasium); Swimmer, HalfCheetah: ``qpos[0]``."""
-        return (buf.main_xpos[:, 0] if self.name == 'ant' else buf.qpos[:, 0]).copy()
-
-    def reward(self, buf, x_before, actions):
-        x_velocity = (self.x_position(buf) - x_before) / self.dt_s
-        n = actions.shape[0]
-        if self.name in ('swimmer', 'halfcheetah'):
-            weight = 1e-4 if self.name == 'swimmer' else 0.1
-            return ({'reward_forward': 1.0 * x_velocity,
-                     'reward_ctrl': -weight * np.sum(np.square(actions), axis=1)},
-                    np.zeros(n, dtype=bool))
-        state = np.concatenate([buf.qpos, buf.qvel], axis=1)
-        z = buf.qpos[:, 2]
-        healthy = np.isfinite(state).all(axis=1) & (z >= 0.2) & (z <= 1.0)
-        contact = np.clip(buf.cfrc_ext, -1.0, 1.0)
-        terms = {
-            'reward_forward': x_velocity * 1,
-            'reward_ctrl': -0.5 * np.sum(np.square(actions), axis=1),
-            'reward_contact': -5e-4 * np.sum(np.square(contact).reshape(n, -1), axis=1),
-            'reward_survive': healthy * 1.0,
-        }
-        return terms, ~healthy
 
 
 def make_task(name: str, *, sim_config: SimConfig | None = None,
               worlds_path: str | None = None) -> Task:
     """Build the task called ``name`` (see TASKS)."""
     if name in BENCHMARK_TASKS:
-        return GymnasiumTask(name)
+        # imported here: it imports gymnasium (for its model files), which the rover's
+        # tasks do not need, and it builds on this module's Task
+        from lowg_rover_sim.benchmark_tasks import BENCHMARK_TASK_CLASSES
+        return BENCHMARK_TASK_CLASSES[name]()
     if name in ROVER_TASKS + VARIANT_TASKS:
         worlds = load_worlds(worlds_path)
         return RoverTask(worlds[name], sim_config or load_sim_config())
