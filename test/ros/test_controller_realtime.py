@@ -220,7 +220,7 @@ def test_realtime_control_from_independent_drivers(tmp_path):
     gaps = [(a, b) for a, b in zip(imu_times, imu_times[1:]) if b - a > 0.5]
     assert len(gaps) == 1 and 0.8 < gaps[0][1] - gaps[0][0] < 1.3, gaps
     gap_start, gap_end = gaps[0]
-    slack_s = 0.1
+    slack_s = 0.15  # the probe and the controller see the last sample at slightly different times
     zeros_by = gap_start + MAX_IMU_AGE_S + slack_s
     during = [c for t, c in zip(command_times, commands) if zeros_by <= t < gap_end - 0.05]
     assert len(during) > 0.5 * CONTROL_HZ * (gap_end - zeros_by)
