@@ -108,6 +108,15 @@ def test_bias_and_relu_pass_is_numpy(dtype, bias_rows):
     np.testing.assert_array_equal(np.signbit(out), np.signbit(want))
 
 
+def test_a_bias_the_compiled_pass_cannot_read_is_refused():
+    """The pass reads without bounds checks: a bias of another shape is refused in one
+    line, never read past its end."""
+    x, weight = np.zeros((2, 8, 3)), np.zeros((2, 3, 4))
+    for shape in ((2, 1, 5), (2, 3, 4), (1, 1, 4), (4,)):
+        with pytest.raises(ValueError, match=r'bias of shape .* expected \(2, 1 or 8, 4\)'):
+            layers.linear(x, weight, np.zeros(shape))
+
+
 @pytest.mark.parametrize('dtype', ('float64', 'float32'))
 def test_observation_sanitising_pass_is_numpy(dtype):
     pol = make_policy('mlp', 6, 2, {'common': {'dtype': dtype, 'obs_clip': 50.0}})
