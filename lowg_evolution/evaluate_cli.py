@@ -32,12 +32,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--graph', action='store_true', help='evaluate through the ROS 2 nodes')
     p.add_argument('--graphs', type=int, default=1,
                    help='with --graph: sim + controller pairs sharing the episodes (default 1)')
+    p.add_argument('--ray', metavar='local|auto|HOST:PORT',
+                   help="evaluate on Ray workers (see lowg-evolve --ray; pip install '.[ray]')")
     p.add_argument('--json', action='store_true', help='end with one JSON line')
     return p
 
 
 def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, graph=False,
-                     graphs=1):
+                     graphs=1, ray=None):
     """Return {label: {median, mean, std, returns, episode_lengths, failures}}."""
     records = [load_genome(p) for p in paths]
     task = task or records[0].task
@@ -53,6 +55,9 @@ def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, grap
         if graph:
             from lowg_evolution.graph_evaluator import GraphEvaluator
             evaluator = GraphEvaluator(task, policy, steps=steps, graphs=graphs)
+        elif ray:  # Ray is imported only here
+            from lowg_evolution.ray_evaluation import make_ray_evaluator
+            evaluator = make_ray_evaluator(ray, task, policy, threads=threads, steps=steps)
         else:
             evaluator = BatchEvaluator(task, policy, threads=threads, steps=steps)
         try:
@@ -89,10 +94,12 @@ def main(argv=None) -> int:
         raise ValueError(f'--episodes must be >= 1, got {args.episodes}')
     if args.graphs != 1 and not args.graph:
         raise ValueError('--graphs needs --graph')
+    if args.ray and args.graph:
+        raise ValueError('--ray and --graph exclude each other')
     if not 1 <= args.graphs <= 64:
         raise ValueError(f'--graphs must be in [1, 64], got {args.graphs}')
     results = evaluate_genomes(args.genome, args.task, args.episodes, args.seed, args.steps,
-                               args.threads, args.graph, args.graphs)
+                               args.threads, args.graph, args.graphs, args.ray)
     print(f'{"genome":40s} {"median":>10s} {"mean":>10s} {"std":>9s} {"mean length":>12s}')
     for label, r in results.items():
         print(f'{label[-40:]:40s} {r["median"]:10.2f} {r["mean"]:10.2f} {r["std"]:9.2f} '
