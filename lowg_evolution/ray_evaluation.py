@@ -426,7 +426,7 @@ class RayEvaluator:
             self.session.close()
 
 
-def ray_evaluator_factory(address: str, *, threads_per_worker: int = 1, progress=None):
+def ray_evaluator_factory(address: str, *, progress=None):
     """An ``evaluator_factory`` for :class:`~lowg_evolution.evolution.Evolution`: the run's
     evaluator on Ray at ``address``; a local instance takes ``cfg.threads`` CPUs (default
     all). The evaluator owns its session and shuts it down on close. A malformed address
@@ -434,16 +434,23 @@ def ray_evaluator_factory(address: str, *, threads_per_worker: int = 1, progress
     parse_address(address)
 
     def factory(task, policy, cfg):
-        session = RaySession(address, cpus=cfg.threads)
-        try:
-            return RayEvaluator(task, policy, session, own_session=True,
-                                threads_per_worker=threads_per_worker,
-                                reset_noise_scale=cfg.reset_noise_scale, steps=cfg.steps,
-                                progress=progress)
-        except BaseException:
-            session.close()
-            raise
+        return make_ray_evaluator(address, task, policy, threads=cfg.threads, steps=cfg.steps,
+                                  reset_noise_scale=cfg.reset_noise_scale, progress=progress)
     return factory
+
+
+def make_ray_evaluator(address: str, task: str, policy, *, threads: int | None = None,
+                       steps: int | None = None, reset_noise_scale: float | None = None,
+                       progress=None) -> RayEvaluator:
+    """A RayEvaluator with a session of its own at ``address`` (``threads``: the CPUs of a
+    local instance), shut down when the evaluator is closed."""
+    session = RaySession(address, cpus=threads)
+    try:
+        return RayEvaluator(task, policy, session, own_session=True, steps=steps,
+                            reset_noise_scale=reset_noise_scale, progress=progress)
+    except BaseException:
+        session.close()
+        raise
 
 
 def stderr_note(text: str) -> None:
