@@ -83,13 +83,16 @@ def read_yaml(path) -> Any:
     """
     try:
         with open(path, encoding='utf-8') as stream:
-            return yaml.load(stream, Loader=UniqueKeyLoader)  # noqa: S506 - a SafeLoader
+            return yaml.load(stream, Loader=UniqueKeyLoader)  # a SafeLoader subclass
     except FileNotFoundError:
         raise ConfigError(f'config file {path} does not exist') from None
     except IsADirectoryError:
         raise ConfigError(f'config file {path} is a directory, expected a YAML file') from None
     except PermissionError:
         raise ConfigError(f'config file {path} cannot be read (permission denied)') from None
+    except OSError as error:
+        raise ConfigError(f'config file {path} cannot be read ({error.strerror or error})') \
+            from None
     except UnicodeDecodeError:
         raise ConfigError(f'config file {path} is not UTF-8 text, expected a YAML file') \
             from None
