@@ -276,8 +276,8 @@ def _make_node_class():
             values.update(vars(self.inputs.counters))
             status = DiagnosticStatus(
                 level=DiagnosticStatus.OK if ok else DiagnosticStatus.WARN,
-                name=f'{self.get_name()}: control loop', hardware_id=self.core.task,
-                message=summary,
+                name=f'{self.get_fully_qualified_name()}: control loop',
+                hardware_id=self.core.task, message=summary,
                 values=[KeyValue(key=key, value=str(value)) for key, value in values.items()])
             array_msg = DiagnosticArray(status=[status])
             array_msg.header.stamp = self.get_clock().now().to_msg()

@@ -271,7 +271,7 @@ def test_realtime_control_from_independent_drivers(tmp_path):
     warned = [s for t, s in diagnostics if gap_start < t < gap_end + 1.5
               and s.level == s.WARN and 'stale' in s.message]
     assert warned, [(t, s.message) for t, s in diagnostics]
-    assert last.name == 'lowg_controller: control loop'
+    assert last.name == '/lowg_controller: control loop'
 
 
 @pytest.mark.parametrize(('args', 'message'), [
