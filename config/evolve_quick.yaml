@@ -1,5 +1,6 @@
 # `make evolve`: a short headless SNN + DE evolution on the Moon (a few minutes on
-# 2 cores). Same protocol as the thesis, scaled down.
+# 2 cores). Same protocol as the thesis, scaled down. A run preset: overrides of RunConfig
+# (lowg_evolution/run_config.py, where each setting is documented); flags override it.
 task: moon
 arch: snn
 algo: de
