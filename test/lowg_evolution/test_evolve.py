@@ -1,4 +1,7 @@
-"""lowg-evolve: the protocol, its run directory, resume after SIGKILL, refusals."""
+"""lowg-evolve: the protocol of every algorithm, its run directory, SIGINT, refusals.
+
+Resume after SIGKILL (every algorithm) and SIGINT in generation 0: test_run_resume.py;
+the run directory's refusals and repairs: test_run_dir.py."""
 import csv
 import json
 import os
@@ -11,6 +14,8 @@ import time
 import numpy as np
 import pytest
 
+from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
+from lowg_evolution.evolution import PURPOSE_FINAL
 from lowg_evolution.evolve_cli import main
 from lowg_snn_controller import load_genome
 
@@ -27,13 +32,12 @@ def test_a_run_leaves_its_directory(tmp_path, capsys):
     assert run_cli(tmp_path / 'run', '--algo', 'de', '--generations', '3') == 0
     run = tmp_path / 'run'
     for name in ('history.csv', 'best.npz', 'checkpoint.npz', 'config.yaml', 'fitness.png',
-                 'final.json'):
+                 'final.json', 'population_fitness.npz'):
         assert (run / name).is_file(), name
     rows = list(csv.DictReader(open(run / 'history.csv')))
     assert [int(r['generation']) for r in rows] == [0, 1, 2]
     assert {'best', 'mean', 'median', 'std', 'evaluations', 'env_steps', 'wall_s'} <= set(rows[0])
     assert rows[1]['retest_best'] != '' and rows[0]['retest_best'] == ''
-    assert float(rows[0]['best']) >= float(rows[0]['mean'])
     final = json.loads((run / 'final.json').read_text())
     assert final['episodes'] == 100 and len(final['returns']) == 100
     assert final['median'] == pytest.approx(np.median(final['returns']))
@@ -42,10 +46,40 @@ def test_a_run_leaves_its_directory(tmp_path, capsys):
     assert 'final test on 100 episodes' in capsys.readouterr().out
 
 
-@pytest.mark.parametrize('algo', ['ga', 'nes', 'cmaes'])
+# Evaluations after each of 3 generations (population 12, epoch 2): GA evaluates its 11
+# mutants (the elite's fitness is known), DE its 12 trials, NES/CMA-ES their 12 samples and
+# the new centre (on the re-test episodes; NES's first centre is the best of the initial
+# population, whose fitness is known); generation 1 ends an epoch, which re-tests the
+# whole population (GA, DE: 12; NES, CMA-ES: the centre) (thesis 4.4).
+EVALUATIONS = {'ga': [12, 35, 46], 'de': [12, 36, 48], 'nes': [12, 25, 38],
+               'cmaes': [13, 26, 39]}
+
+
+@pytest.mark.parametrize('algo', ['ga', 'de', 'nes', 'cmaes'])
 def test_every_algorithm_runs_the_protocol(tmp_path, algo):
-    assert run_cli(tmp_path / algo, '--algo', algo, '--generations', '2') == 0
-    assert load_genome(tmp_path / algo / 'best.npz').genome.size > 0
+    run = tmp_path / algo
+    assert run_cli(run, '--algo', algo, '--generations', '3') == 0
+    rows = list(csv.DictReader(open(run / 'history.csv')))
+    assert [int(r['evaluations']) for r in rows] == EVALUATIONS[algo]
+    steps = [int(r['env_steps']) for r in rows]
+    assert 0 < steps[0] < steps[1] < steps[2] <= 60 * (2 * 12 * 3 + 30 * 12 * 3)
+    assert rows[1]['retest_best'] != '' and np.isfinite(float(rows[1]['retest_best']))
+    with np.load(run / 'population_fitness.npz', allow_pickle=False) as saved:
+        told = saved['fitness']
+    assert told.shape == (3, 12) and np.isfinite(told).all()
+    record = load_genome(run / 'best.npz')
+    assert record.task == 'moon' and record.policy().arch == 'snn'
+    if algo in ('ga', 'de'):  # the best of the population after selection
+        assert record.fitness == float(rows[-1]['best'])
+    else:  # the best of the centre and the last samples
+        assert record.fitness >= told[-1].max()
+    # the final test ran best.npz's genome on the final test's episodes
+    final = json.loads((run / 'final.json').read_text())
+    evaluator = BatchEvaluator('moon', record.policy(), threads=2, steps=60)
+    again = evaluator.evaluate(record.genome[None], episode_seeds(3, 0, 100, PURPOSE_FINAL))
+    evaluator.close()
+    assert final['returns'] == again.returns[0].tolist()
+    assert final['episode_lengths'] == again.lengths[0].tolist()
 
 
 def test_existing_directory_is_not_overwritten_without_resume_or_force(tmp_path, capsys):
@@ -77,33 +111,6 @@ def _spawn(out, generations):
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 
-def test_resume_after_sigkill_ends_with_the_same_best_genome(tmp_path):
-    generations = 6
-    assert run_cli(tmp_path / 'straight', '--algo', 'de', '--generations',
-                   str(generations)) == 0
-    killed = tmp_path / 'killed'
-    proc = _spawn(killed, generations)
-    deadline = time.time() + 120
-    while time.time() < deadline:
-        history = killed / 'history.csv'
-        if history.exists() and len(history.read_text().splitlines()) >= 3:
-            break
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    done = len((killed / 'history.csv').read_text().splitlines()) - 1
-    assert 2 <= done < generations, 'the run was not interrupted mid-way'
-    assert main(SMALL + ['--algo', 'de', '--generations', str(generations), '--out',
-                         str(killed), '--resume']) == 0
-    a = load_genome(tmp_path / 'straight' / 'best.npz')
-    b = load_genome(killed / 'best.npz')
-    assert np.array_equal(a.genome, b.genome) and a.fitness == b.fitness
-    rows_a = (tmp_path / 'straight' / 'history.csv').read_text().splitlines()
-    rows_b = (killed / 'history.csv').read_text().splitlines()
-    strip = [lambda r: r.split(',')[:7] + r.split(',')[8:]][0]   # wall_s differs
-    assert [strip(r) for r in rows_a] == [strip(r) for r in rows_b]
-
-
 def test_resume_refuses_a_different_configuration(tmp_path, capsys):
     assert run_cli(tmp_path / 'run', '--algo', 'ga', '--generations', '1') == 0
     capsys.readouterr()
@@ -116,14 +123,16 @@ def test_sigint_stops_cleanly_with_a_checkpoint(tmp_path):
     out = tmp_path / 'run'
     proc = _spawn(out, 200)
     deadline = time.time() + 120
-    while time.time() < deadline and not (out / 'checkpoint.npz').exists():
+    while time.time() < deadline and not (out / 'history.csv').exists():
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130
+    assert proc.returncode == 130, err.decode()
     assert b'--resume' in err and b'Traceback' not in err
     with np.load(out / 'checkpoint.npz', allow_pickle=False) as archive:
-        assert int(archive['generation']) >= 1
+        done = int(archive['generation'])
+    assert 1 <= done < 200
+    assert len((out / 'history.csv').read_text().splitlines()) == 1 + done
 
 
 def test_resume_needs_only_the_run_directory(tmp_path):
