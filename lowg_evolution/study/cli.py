@@ -1,6 +1,82 @@
-"""`lowg-study`: run, follow and report a study (placeholder, filled in below)."""
+"""``lowg-study`` / ``ros2 run lowg_evolution study``: run, follow and report a study.
+
+    lowg-study run config/studies/low_gravity.yaml --preset quick --out studies/lowg
+    lowg-study status studies/lowg
+    lowg-study report studies/lowg        # studies/lowg/report.md, results.csv, *.png
+
+A study (``config/studies/*.yaml``, :mod:`lowg_evolution.study.spec`) is many lowg-evolve
+runs; ``run`` evolves them under ``DIR/runs/<name>`` (crash-safe: the same command after
+any interruption skips the finished runs and resumes the interrupted one), ``status``
+says what is done, running and pending with the time left, ``report`` writes the thesis'
+tables, Welch's t-tests and figures from the runs' own files.
+"""
+import argparse
+from pathlib import Path
+import shlex
+import sys
+
+from lowg_evolution.study.runner import format_seconds, run_study, study_status
+from lowg_evolution.study.spec import load_study
+from lowg_rover_sim.cli import cli_errors, ros_args_stripped
 
 
-def main(argv=None):
-    """Entry point of `lowg-study`."""
-    raise SystemExit('lowg-study: not implemented yet')
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='lowg-study', description=__doc__.split('\n\n')[0])
+    sub = p.add_subparsers(dest='command', required=True)
+    run = sub.add_parser('run', help='run (or continue) every run of a study preset')
+    run.add_argument('study', type=Path, help='study file, e.g. config/studies/low_gravity.yaml')
+    run.add_argument('--preset', required=True, help="thesis, quick, smoke or the study's own")
+    run.add_argument('--out', type=Path, required=True, help='study directory')
+    run.add_argument('--jobs', type=int, default=1, help='runs at a time (default 1)')
+    run.add_argument('--threads', type=int,
+                     help='physics threads in all, split between the jobs (default: all cores)')
+    run.add_argument('--no-progress', action='store_true', help='no progress bars')
+    status = sub.add_parser('status', help='done / running / pending per run, time left')
+    status.add_argument('out', type=Path, help='study directory')
+    report = sub.add_parser('report', help='write DIR/report.md, results.csv and figures')
+    report.add_argument('out', type=Path, help='study directory')
+    return p
+
+
+def print_status(out: Path) -> int:
+    rows = study_status(out)
+    width = max(len(r['name']) for r in rows) if rows else 4
+    left = 0.0
+    counts = {}
+    for row in rows:
+        counts[row['state']] = counts.get(row['state'], 0) + 1
+        detail = f'{row["generations"]}/{row["of"]} generations'
+        if row['state'] in ('running', 'pending'):
+            detail += f', {format_seconds(row["seconds_left"])} left'
+            left += row['seconds_left']
+        if row['error']:
+            detail += f': {row["error"]}'
+        print(f'{row["name"]:<{width}}  {row["state"]:<8} {detail}')
+    summary = ', '.join(f'{counts.get(s, 0)} {s}' for s in ('done', 'running', 'failed',
+                                                          'pending'))
+    print(f'{len(rows)} runs: {summary}; about {format_seconds(left)} left (one at a time, '
+          'at the rates the runs measured)')
+    return 0
+
+
+@cli_errors
+def main(argv=None) -> int:
+    args = build_parser().parse_args(ros_args_stripped(argv))
+    if args.command == 'run':
+        study = load_study(args.study)
+        study.runs(args.preset)  # the preset is checked before anything is written
+        command = 'lowg-study ' + ' '.join(shlex.quote(a) for a in (
+            sys.argv[1:] if argv is None else argv))
+        return run_study(study, args.preset, args.out, jobs=args.jobs, threads=args.threads,
+                         progress=not args.no_progress, command=command)
+    if args.command == 'status':
+        return print_status(args.out)
+    from lowg_evolution.study.report import write_report
+
+    path = write_report(args.out)
+    print(f'wrote {path} (and results.csv, timing.csv, figures in {args.out})')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,521 @@
+"""``lowg-study report DIR``: DIR/report.md, DIR/results.csv, DIR/timing.csv and figures.
+
+Everything comes from the runs' own files: final.json (the best individual's final-test
+returns, one per episode), history.csv (best fitness, env steps and wall time per
+generation) and population_fitness.npz (every individual's fitness per generation; row 0
+the initial population). The study file's ``tables`` give the thesis' tables in their shape
+with the thesis' values beside ours, its ``comparisons`` the thesis' claims, tested with
+Welch's t-test (:mod:`lowg_evolution.study.stats`).
+
+With several seeds per configuration a table cell is the mean over seeds of each seed's
+statistic, ``± the std across seeds``; the tests are run twice: on the pooled final-test
+episodes (the thesis' test, n = seeds x episodes) and across seeds (one value per seed, the
+mean of its final test), which also counts how much a configuration varies from run to run.
+
+results.csv holds only what the runs compute (no wall times): an interrupted and resumed
+study writes the same file, byte for byte, as an uninterrupted one.
+"""
+import csv
+from datetime import datetime, timezone
+import io
+import math
+import os
+from pathlib import Path
+import platform
+import re
+import shlex
+import subprocess
+
+import numpy as np
+
+from lowg_evolution.run_files import atomic_write_text
+from lowg_evolution.study import figures, records, stats
+from lowg_evolution.study.runner import spec_from_manifest
+
+RESULT_COLUMNS = ('run', 'task', 'arch', 'algo', 'seed', 'grid', 'state', 'generations',
+                  'final_episodes', 'median', 'mean', 'std', 'failures', 'best_fitness',
+                  'error')
+TIMING_COLUMNS = ('run', 'generations', 'wall_s', 's_per_generation', 'env_steps',
+                  'env_steps_per_s', 'epoch', 's_per_epoch')
+COMPARABILITY = (
+    "Absolute values cannot be compared with the thesis: the rover's fitness constants "
+    '(speed reward, energy and impact costs, survival reward: config/rover.yaml) are ours, '
+    "since the thesis does not give them, and the benchmarks are Gymnasium's v5 tasks, "
+    'not the v2 ones the thesis used (they no longer install). Compare orderings and '
+    'significance, not numbers.')
+
+
+class Run:
+    """One run of the study with what its directory holds."""
+
+    def __init__(self, out: Path, spec, failures: dict):
+        self.spec = spec
+        self.directory = records.run_dir(out, spec.name)
+        self.final = records.final_result(self.directory)
+        self.done = records.is_done(self.directory, spec.config)
+        self.history = records.history(self.directory)
+        self.error = failures.get(spec.name, '')
+        self.state = 'done' if self.done else ('failed' if self.error else 'pending')
+        self.returns = np.asarray(self.final['returns'], dtype=np.float64) \
+            if self.done and self.final and 'returns' in self.final else None
+
+    @property
+    def labels(self) -> dict:
+        return self.spec.labels
+
+    def matches(self, where: dict) -> bool:
+        labels = self.labels
+        for key, value in (where or {}).items():
+            allowed = value if isinstance(value, list) else [value]
+            if labels.get(key) not in allowed:
+                return False
+        return True
+
+
+def _key(labels: dict, fields) -> str:
+    fields = fields if isinstance(fields, list) else [fields]
+    return '-'.join(str(labels.get(f)) for f in fields)
+
+
+def _upper(text: str) -> str:
+    return text.upper() if len(text) <= 4 else text
+
+
+def _display(key: str) -> str:
+    return ' - '.join(_upper(part) for part in key.split('-'))
+
+
+def _slug(text: str) -> str:
+    return re.sub(r'[^a-z0-9]+', '_', text.lower()).strip('_')
+
+
+def _number(value: float) -> str:
+    return 'n/a' if value != value else f'{value:.1f}'
+
+
+def _cell(runs: list, statistic: str, thesis=None) -> str:
+    """The mean over seeds of each seed's statistic (± std across seeds), thesis beside."""
+    values = [stats.summary(r.returns)[statistic] for r in runs if r.returns is not None]
+    if not values:
+        text = 'n/a'
+    elif len(values) == 1:
+        text = _number(values[0])
+    else:
+        text = f'{_number(float(np.mean(values)))} ± {_number(float(np.std(values)))}'
+    if thesis is not None:
+        text += f' (thesis {thesis})'
+    return text
+
+
+def _grid_text(spec) -> str:
+    return ';'.join(f'{k}={v}' for k, v in spec.point)
+
+
+def _git_commit() -> str:
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(['git', 'rev-parse', 'HEAD'], cwd=root, capture_output=True,
+                              text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'],
+                               cwd=root, capture_output=True, text=True, timeout=10).stdout
+    except (OSError, subprocess.SubprocessError):
+        return 'unknown (no git)'
+    if not head:
+        return 'unknown (not a git checkout)'
+    return head + (' (with uncommitted changes in the tree)' if dirty.strip() else '')
+
+
+class Report:
+    """Builds the report of the study in ``out`` (see the module docstring)."""
+
+    def __init__(self, out: Path):
+        self.out = Path(out)
+        self.manifest = records.read_manifest(self.out)
+        self.definition = self.manifest.get('definition') or {}
+        failures = records.read_failures(self.out)
+        self.runs = [Run(self.out, spec_from_manifest(e), failures)
+                     for e in self.manifest['runs']]
+        self.lines: list[str] = []
+        self.figures: list[str] = []
+
+    # -- helpers -----------------------------------------------------------------------
+    def _configurations(self, runs: list, fields) -> dict:
+        groups = {}
+        for run in runs:
+            groups.setdefault(_key(run.labels, fields), []).append(run)
+        return groups
+
+    def _figure(self, name: str) -> Path:
+        self.figures.append(name)
+        return self.out / name
+
+    def _md(self, *lines: str) -> None:
+        self.lines.extend(lines)
+
+    def _table(self, header: list[str], rows: list[list[str]]) -> None:
+        self._md('| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header))
+        for row in rows:
+            self._md('| ' + ' | '.join(row) + ' |')
+        self._md('')
+
+    # -- sections ----------------------------------------------------------------------
+    def header(self) -> None:
+        m = self.manifest
+        study_file = m.get('study_file', 'STUDY.yaml')
+        out = shlex.quote(str(self.out))
+        done = sum(r.done for r in self.runs)
+        self._md(f'# Study `{m["study"]}`, preset `{m["preset"]}`', '')
+        if self.definition.get('title'):
+            self._md(str(self.definition['title']), '')
+        self._md('Regenerate (runs that are done are kept; the report is rebuilt from them):',
+                 '', '```', f'lowg-study run {shlex.quote(study_file)} --preset '
+                 f'{m["preset"]} --out {out} && lowg-study report {out}', '```', '',
+                 f'- runs: {len(self.runs)} ({done} done, '
+                 f'{sum(r.state == "failed" for r in self.runs)} failed, '
+                 f'{sum(r.state == "pending" for r in self.runs)} not finished)',
+                 f'- commit: {_git_commit()}',
+                 f'- machine: {platform.platform()}, {platform.machine()}, '
+                 f'{os.cpu_count()} CPUs ({platform.processor() or "unknown processor"})',
+                 f'- date: {datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")}', '')
+        first = next((r for r in self.runs), None)
+        if first is not None:
+            c = first.spec.config
+            self._md(f'Protocol: population {c["population"]}, {c["episodes"]} episodes per '
+                     f'new individual, re-test of the population on {c["retest_episodes"]} '
+                     f'every {c["epoch"]} generations, {c["generations"]} generations'
+                     f'{" (early stop)" if c["early_stop"] else ""}, final test of the best '
+                     f'on {c["final_episodes"]} episodes; seeds '
+                     f'{sorted({r.spec.seed for r in self.runs})}.', '')
+        if self.definition.get('description'):
+            self._md(' '.join(str(self.definition['description']).split()), '')
+        self._md(f'**Comparability.** {COMPARABILITY}', '')
+
+    def verdicts(self) -> None:
+        claims = self.definition.get('comparisons') or []
+        if not claims:
+            return
+        self._md("## The thesis' claims, tested", '',
+                 f"Welch's t-test (scipy.stats.ttest_ind, equal_var=False, two-sided) on the "
+                 f'best individual\'s final-test returns; a claim "A > B" holds when A\'s '
+                 f'mean is higher with p < {stats.ALPHA}.', '')
+        for claim in claims:
+            for line in self._claim(claim):
+                self._md(line)
+        self._md('')
+
+    def _claim(self, claim: dict) -> list[str]:
+        by, order = claim['by'], [str(v) for v in claim['order']]
+        expect = claim.get('expect', 'order')
+        base = [r for r in self.runs if r.matches(claim.get('where'))]
+        groups = {'': base}
+        if claim.get('per'):
+            groups = {}
+            for run in base:
+                groups.setdefault(str(run.labels.get(claim['per'])), []).append(run)
+        lines = []
+        for group, runs in groups.items():
+            label = claim.get('label', '')
+            if group:
+                label = f'{label} with {_upper(group)}'
+            names = [_upper(v) for v in order]
+            claim_text = (' ~ '.join(names) + ' (no significant difference)'
+                          if expect == 'no_difference' else ' > '.join(names))
+            per_value = [[r for r in runs if str(r.labels.get(by)) == v and r.returns is not None]
+                         for v in order]
+            if any(not v for v in per_value):
+                missing = [n for n, v in zip(names, per_value) if not v]
+                lines.append(f'- **{claim_text} on {label}**: not tested ({", ".join(missing)} '
+                             'has no finished run)')
+                continue
+            pooled = [np.concatenate([r.returns for r in v]) for v in per_value]
+            result = stats.verdict(names, pooled, expect)
+            answer = 'yes' if result['holds'] else 'no'
+            text = f'- **{claim_text} on {label}: {answer}** — ' + '; '.join(result['pairs'])
+            if claim.get('thesis'):
+                text += f' (thesis: {claim["thesis"]})'
+            lines.append(text)
+            if expect == 'order' and len(names) > 2:
+                lines.append(f'  - {names[0]} ahead of every other: '
+                             f'{"yes" if result["leader"] else "no"} ('
+                             + '; '.join(result['leader_pairs']) + ')')
+            seeds = [[float(r.returns.mean()) for r in v] for v in per_value]
+            if all(len(s) >= 2 for s in seeds):
+                across = stats.verdict(names, seeds, expect)
+                lines.append(f'  - across seeds (one mean per seed, n = '
+                             f'{", ".join(str(len(s)) for s in seeds)}): '
+                             f'{"yes" if across["holds"] else "no"} — '
+                             + '; '.join(across['pairs']))
+        return lines
+
+    def tables(self) -> None:
+        for table in self.definition.get('tables') or []:
+            if table.get('kind', 'table') == 'grid_top':
+                self.grid_top(table)
+            else:
+                self.one_table(table)
+
+    def one_table(self, table: dict) -> None:
+        runs = [r for r in self.runs if r.matches(table.get('where'))]
+        name = str(table['name'])
+        self._md(f'## {name}: {table.get("title", "")}', '')
+        thesis = table.get('thesis') or {}
+        rows_field, columns_field = table['rows'], table.get('columns')
+        by_row = self._configurations(runs, rows_field)
+        if columns_field:
+            statistic = table.get('statistic', 'median')
+            columns = list(self._configurations(runs, columns_field))
+            header = ['', *[_display(c) for c in columns]]
+            rows = []
+            for row_key, row_runs in by_row.items():
+                cells = [_display(row_key)]
+                for column in columns:
+                    cell_runs = [r for r in row_runs
+                                 if _key(r.labels, columns_field) == column]
+                    cells.append(_cell(cell_runs, statistic,
+                                       (thesis.get(row_key) or {}).get(column)))
+                rows.append(cells)
+            self._md(f'Final-test {statistic} per configuration' + (
+                ' (mean over seeds ± std across seeds)' if self._seeds(runs) > 1 else '')
+                + ", the thesis' value in brackets.", '')
+            self._table(header, rows)
+        else:
+            statistics = table.get('statistics', ['mean', 'median', 'std'])
+            header = ['', *[s.capitalize() for s in statistics], 'n']
+            rows = []
+            for row_key, row_runs in by_row.items():
+                done = [r for r in row_runs if r.returns is not None]
+                rows.append([_display(row_key),
+                             *[_cell(row_runs, s, (thesis.get(row_key) or {}).get(s))
+                               for s in statistics],
+                             f'{len(done)} run(s) x {done[0].returns.size if done else 0}'])
+            self._table(header, rows)
+        if table.get('note'):
+            self._md(' '.join(str(table['note']).split()), '')
+        slug = _slug(name)
+        group_fields = [f for f in (rows_field if isinstance(rows_field, list)
+                                    else [rows_field])]
+        if columns_field:
+            group_fields += columns_field if isinstance(columns_field, list) \
+                else [columns_field]
+        configurations = self._configurations(runs, group_fields)
+        series = {_display(k): [(np.array([h['generation'] for h in r.history]),
+                                 np.array([h['best'] for h in r.history]))
+                                for r in v if r.history]
+                  for k, v in configurations.items()}
+        curves = f'{slug}_curves.png'
+        figures.curves(series, self._figure(curves), f'{name}: best fitness over generations')
+        samples = {f'{_display(k)}\n({len([r for r in v if r.returns is not None])} run(s))':
+                   np.concatenate([r.returns for r in v if r.returns is not None])
+                   for k, v in configurations.items()
+                   if any(r.returns is not None for r in v)}
+        box = f'{slug}_box.png'
+        figures.boxes(samples, self._figure(box),
+                      f'{name}: final test of the best individual (all episodes, all seeds)')
+        self._md(f'![{name} fitness curves]({curves})', '', f'![{name} final tests]({box})', '')
+
+    def _seeds(self, runs: list) -> int:
+        counts = {}
+        for run in runs:
+            counts[run.spec.configuration] = counts.get(run.spec.configuration, 0) + 1
+        return max(counts.values()) if counts else 0
+
+    def grid_top(self, table: dict) -> None:
+        top = int(table.get('top', 12))
+        name = str(table['name'])
+        self._md(f'## {name}: {table.get("title", "")}', '')
+        if table.get('note'):
+            self._md(' '.join(str(table['note']).split()), '')
+        for algo in sorted({r.spec.algo for r in self.runs if r.matches(table.get('where'))}):
+            runs = [r for r in self.runs if r.matches(table.get('where'))
+                    and r.spec.algo == algo]
+            configurations = {}
+            for run in runs:
+                configurations.setdefault(_grid_text(run.spec) or run.spec.configuration,
+                                          []).append(run)
+            scored = []
+            for point, point_runs in configurations.items():
+                done = [r for r in point_runs if r.returns is not None]
+                if not done:
+                    continue
+                median = float(np.mean([np.median(r.returns) for r in done]))
+                best = float(np.mean([max((h['best'] for h in r.history), default=math.nan)
+                                      for r in done]))
+                scored.append((median, point, done, best))
+            scored.sort(key=lambda item: -item[0])
+            failed = [r for r in runs if r.state == 'failed']
+            self._md(f'### {algo.upper()}: the top {min(top, len(scored))} of '
+                     f'{len(configurations)} grid points (final-test median)', '')
+            self._table(['rank', 'hyperparameters', 'final median', 'final mean', 'final std',
+                         'best training fitness'],
+                        [[str(i + 1), point.replace(';', ', '), _number(median),
+                          _number(float(np.mean([r.returns.mean() for r in done]))),
+                          _number(float(np.mean([r.returns.std() for r in done]))),
+                          _number(best)]
+                         for i, (median, point, done, best) in enumerate(scored[:top])])
+            if failed:
+                self._md(f'{len(failed)} grid point(s) failed: ' + '; '.join(
+                    f'{_grid_text(r.spec)}: {r.error}' for r in failed[:5])
+                    + (' ...' if len(failed) > 5 else ''), '')
+            series = {point.replace(';', ' '): [(np.array([h['generation'] for h in r.history]),
+                                                 np.array([h['best'] for h in r.history]))
+                                                for r in done if r.history]
+                      for _, point, done, _ in scored[:top]}
+            figure = f'{_slug(name)}_{algo}_top{top}.png'
+            figures.curves(series, self._figure(figure),
+                           f'{name}, {algo.upper()}: best fitness of the top {top}')
+            self._md(f'![{name} {algo} top {top}]({figure})', '')
+
+    def initial_populations(self) -> None:
+        self._md('## Initial populations', '',
+                 'The fitness of every individual of the random initial population '
+                 "(population_fitness.npz, row 0), per task and architecture: the thesis' "
+                 'Figs 26, 31 and 35 (a "small random search"). GA and DE runs of one seed '
+                 'share their initial population; each (task, arch, seed) is counted once.', '')
+        for task in dict.fromkeys(r.spec.task for r in self.runs):
+            samples, missing = {}, []
+            seen = set()
+            for run in self.runs:
+                if run.spec.task != task:
+                    continue
+                key = (run.spec.arch, run.spec.seed, run.spec.point)
+                if key in seen:
+                    continue
+                data = records.population_fitness(run.directory)
+                if data is None or data['fitness'].shape[0] == 0:
+                    if run.history:
+                        missing.append(run.spec.name)
+                    continue
+                seen.add(key)
+                samples.setdefault(_upper(run.spec.arch), []).append(data['fitness'][0])
+            if missing and not samples:
+                self._md(f'- {task}: skipped, the runs lack population_fitness.npz '
+                         f'({", ".join(missing[:4])}{" ..." if len(missing) > 4 else ""})')
+                continue
+            if not samples:
+                self._md(f'- {task}: no run has started yet')
+                continue
+            pooled = {k: np.concatenate(v) for k, v in samples.items()}
+            figure = f'initial_population_{_slug(task)}.png'
+            figures.distributions(pooled, self._figure(figure),
+                                  f'{task}: fitness of the initial populations')
+            summary = '; '.join(f'{k} median {_number(float(np.nanmedian(v)))}, best '
+                                f'{_number(float(np.nanmax(v)))}' for k, v in pooled.items())
+            self._md(f'- {task}: {summary}' + (f' ({len(missing)} run(s) lack the file)'
+                                               if missing else ''), '',
+                     f'![{task} initial populations]({figure})', '')
+        self._md('')
+
+    def timing(self) -> list[dict]:
+        """Time per generation and per epoch, env steps per second, from history.csv."""
+        rows = []
+        for run in self.runs:
+            if not run.history:
+                continue
+            history = run.history
+            wall = history[-1]['wall_s']
+            epoch = run.spec.config['epoch']
+            ends = [history[i]['wall_s'] for i in range(epoch - 1, len(history), epoch)]
+            epochs = [b - a for a, b in zip([0.0] + ends, ends)]
+            rows.append({'run': run.spec.name, 'generations': len(history), 'wall_s': wall,
+                         's_per_generation': wall / len(history),
+                         'env_steps': int(history[-1]['env_steps']),
+                         'env_steps_per_s': history[-1]['env_steps'] / wall if wall else math.nan,
+                         'epoch': epoch,
+                         's_per_epoch': float(np.mean(epochs)) if epochs else math.nan,
+                         '_spec': run.spec})
+        self._md('## Time', '',
+                 "From each run's history.csv (wall time and env steps after every "
+                 'generation, measured on this machine, not extrapolated): seconds per '
+                 'generation, env steps per second and, where a run finished an epoch, the '
+                 "measured seconds per epoch (generations plus the epoch's re-test; mean "
+                 "over the run's epochs). The final test is not included.", '')
+        thesis = self.definition.get('thesis_timing') or {}
+        configurations = {}
+        for row in rows:
+            configurations.setdefault(row['_spec'].configuration, []).append(row)
+        table_rows = []
+        for configuration, items in configurations.items():
+            spec = items[0]['_spec']
+            thesis_value = (thesis.get(spec.algo) or {}).get(spec.arch)
+            epoch_s = float(np.nanmean([r['s_per_epoch'] for r in items])) \
+                if any(r['s_per_epoch'] == r['s_per_epoch'] for r in items) else math.nan
+            table_rows.append([
+                configuration, str(len(items)),
+                f'{np.mean([r["s_per_generation"] for r in items]):.2f}',
+                f'{np.mean([r["env_steps_per_s"] for r in items]):.0f}',
+                'n/a' if epoch_s != epoch_s else f'{epoch_s:.0f} ({epoch_s / 3600:.2f} h)',
+                '' if thesis_value is None else f'{thesis_value} ({thesis_value / 3600:.2f} h)'])
+        header = ['configuration', 'runs', 's / generation', 'env steps / s', 's / epoch']
+        if thesis:
+            header.append('thesis Table 16, s / epoch (8 threads, i7-8700)')
+        else:
+            table_rows = [r[:-1] for r in table_rows]
+        self._table(header, table_rows)
+        if configurations:
+            figure = 'time_per_generation.png'
+            figures.bars({k: float(np.mean([r['s_per_generation'] for r in v]))
+                          for k, v in configurations.items()}, self._figure(figure),
+                         'seconds per generation (this machine)', 's / generation')
+            self._md(f'![time per generation]({figure})', '')
+        return rows
+
+    def failures(self) -> None:
+        failed = [r for r in self.runs if r.state == 'failed']
+        pending = [r for r in self.runs if r.state == 'pending']
+        if not failed and not pending:
+            return
+        self._md('## Runs not in the results', '')
+        for run in failed:
+            self._md(f'- {run.spec.name}: failed: {run.error}')
+        for run in pending:
+            self._md(f'- {run.spec.name}: not finished')
+        self._md('')
+
+    # -- files -------------------------------------------------------------------------
+    def results_csv(self) -> str:
+        out = io.StringIO()
+        writer = csv.DictWriter(out, fieldnames=RESULT_COLUMNS, lineterminator='\n')
+        writer.writeheader()
+        for run in self.runs:
+            s = stats.summary(run.returns if run.returns is not None else [])
+            best = (self.final_best(run) if run.done else math.nan)
+            writer.writerow({
+                'run': run.spec.name, 'task': run.spec.task, 'arch': run.spec.arch,
+                'algo': run.spec.algo, 'seed': run.spec.seed, 'grid': _grid_text(run.spec),
+                'state': run.state, 'generations': len(run.history) if run.done else '',
+                'final_episodes': s['n'] if run.done else '',
+                'median': repr(s['median']) if run.done else '',
+                'mean': repr(s['mean']) if run.done else '',
+                'std': repr(s['std']) if run.done else '',
+                'failures': run.final.get('failures', '') if run.done else '',
+                'best_fitness': repr(best) if run.done else '',
+                'error': run.error})
+        return out.getvalue()
+
+    @staticmethod
+    def final_best(run: Run) -> float:
+        return max((h['best'] for h in run.history), default=math.nan)
+
+    def write(self) -> Path:
+        self.header()
+        self.verdicts()
+        self.tables()
+        self.initial_populations()
+        timing = self.timing()
+        self.failures()
+        atomic_write_text(self.out / 'results.csv', self.results_csv())
+        out = io.StringIO()
+        writer = csv.DictWriter(out, fieldnames=TIMING_COLUMNS, lineterminator='\n',
+                                extrasaction='ignore')
+        writer.writeheader()
+        writer.writerows(timing)
+        atomic_write_text(self.out / 'timing.csv', out.getvalue())
+        self._md('Files: results.csv (one row per run: the final test), timing.csv (time per '
+                 'run) and the figures above, beside this report.', '')
+        atomic_write_text(self.out / 'report.md', '\n'.join(self.lines).rstrip() + '\n')
+        return self.out / 'report.md'
+
+
+def write_report(out: Path) -> Path:
+    """Write DIR/report.md, results.csv, timing.csv and the figures; return report.md."""
+    return Report(out).write()

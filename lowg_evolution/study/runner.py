@@ -1,0 +1,282 @@
+"""``lowg-study run`` and ``status``: a study's runs, one after another or N at a time.
+
+Each run is an ordinary lowg-evolve run directory ``DIR/runs/<name>``, evolved by a worker
+subprocess (:mod:`lowg_evolution.study.worker`) from ``DIR/configs/<name>.yaml``.
+Crash-safe: a run is done when its final.json is there and its config.yaml matches the
+study's; anything else is started again, resumed from its checkpoint, which lowg-evolve
+continues to the same results, bit for bit, as an uninterrupted run. A killed
+``lowg-study`` takes its workers with it (they die with their parent), and the same
+command started again carries on. A failed run is recorded in ``DIR/failures.json`` with
+its error; the others go on.
+"""
+import fcntl
+import os
+from pathlib import Path
+import shlex
+import subprocess
+import sys
+import time
+
+from lowg_evolution.run_files import write_config, write_json
+from lowg_evolution.study import records
+from lowg_evolution.study.spec import RunSpec, Study, StudyError
+
+PROBE_STEPS = 100      # episode length of the throughput probe
+PROBE_ROWS = 64        # individuals x episodes of the probe's batch
+
+
+def spec_from_manifest(entry: dict) -> RunSpec:
+    return RunSpec(entry['name'], entry['task'], entry['arch'], entry['algo'], entry['seed'],
+                   tuple((k, v) for k, v in entry['point']), entry['config'])
+
+
+def manifest_entry(spec: RunSpec) -> dict:
+    return {'name': spec.name, 'task': spec.task, 'arch': spec.arch, 'algo': spec.algo,
+            'seed': spec.seed, 'point': [list(p) for p in spec.point], 'config': spec.config}
+
+
+def format_seconds(seconds: float) -> str:
+    if seconds != seconds:  # NaN
+        return 'unknown'
+    seconds = max(0.0, float(seconds))
+    if seconds < 90:
+        return f'{seconds:.0f} s'
+    if seconds < 5400:
+        return f'{seconds / 60:.1f} min'
+    return f'{seconds / 3600:.1f} h'
+
+
+# -- throughput ------------------------------------------------------------------------------
+def recorded_rates(out: Path, specs: list[RunSpec]) -> dict:
+    """Budget steps per second by (task, arch), from the runs' own history.csv records."""
+    totals = {}
+    for spec in specs:
+        rows = records.history(records.run_dir(out, spec.name))
+        if not rows or not rows[-1]['wall_s'] > 0:
+            continue
+        done = len(rows)
+        steps = spec.budget_steps(generations=done, final=False)
+        key = (spec.task, spec.arch)
+        s, w = totals.get(key, (0, 0.0))
+        totals[key] = (s + steps, w + rows[-1]['wall_s'])
+    return {key: s / w for key, (s, w) in totals.items() if w > 0}
+
+
+def probe_rates(pairs, threads: int | None) -> dict:
+    """Budget steps per second by (task, arch), timed on a small batch of the initial
+    population (``PROBE_ROWS`` rows of ``PROBE_STEPS`` steps, warm: after one untimed
+    evaluation). Random controllers end episodes early, so evolved ones run slower."""
+    import numpy as np
+
+    from lowg_evolution.evaluation import BatchEvaluator
+    from lowg_rover_sim.tasks import make_task
+    from lowg_snn_controller import make_policy
+
+    rates = {}
+    for task_name, arch in pairs:
+        task = make_task(task_name)
+        policy = make_policy(arch, task.obs_dim, task.act_dim, {})
+        genomes = policy.init_genomes(np.random.default_rng(0), PROBE_ROWS // 4)
+        evaluator = BatchEvaluator(task_name, policy, threads=threads, steps=PROBE_STEPS)
+        try:
+            evaluator.evaluate(genomes, [1, 2, 3, 4])
+            start = time.perf_counter()
+            evaluator.evaluate(genomes, [5, 6, 7, 8])
+            wall = time.perf_counter() - start
+        finally:
+            evaluator.close()
+        rates[task_name, arch] = PROBE_ROWS * PROBE_STEPS / max(wall, 1e-6)
+    return rates
+
+
+def remaining_seconds(out: Path, spec: RunSpec, rates: dict) -> float:
+    """Seconds left for ``spec`` at its (task, arch) rate (any rate's mean when unknown)."""
+    if records.is_done(records.run_dir(out, spec.name), spec.config):
+        return 0.0
+    rate = rates.get((spec.task, spec.arch))
+    if rate is None:
+        if not rates:
+            return float('nan')
+        rate = sum(rates.values()) / len(rates)
+    done = len(records.history(records.run_dir(out, spec.name)))
+    left = spec.budget_steps() - spec.budget_steps(generations=done, final=False)
+    return left / rate
+
+
+# -- the run loop ------------------------------------------------------------------------------
+def _lock_study(out: Path):
+    lock = open(out / '.study.lock', 'w')  # noqa: SIM115 - held while the study runs
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        raise StudyError(f'another lowg-study run is working in {out}; wait for it or use '
+                         'another --out') from None
+    return lock
+
+
+def _check_out(out: Path, study: Study, preset: str, specs: list[RunSpec]) -> None:
+    manifest_path = out / records.MANIFEST
+    if manifest_path.is_file():
+        old = records.read_manifest(out)
+        if old.get('study') != study.name or old.get('preset') != preset:
+            raise StudyError(f'{out} holds study {old.get("study")!r} preset '
+                             f'{old.get("preset")!r}; use another --out for {study.name!r} '
+                             f'preset {preset!r}')
+    for spec in specs:
+        directory = records.run_dir(out, spec.name)
+        saved = records.saved_config(directory)
+        if records.final_result(directory) is not None and saved != spec.config:
+            raise StudyError(f'{directory} holds a finished run with other settings than the '
+                             'study gives; use another --out')
+
+
+def _last_error(log: Path, code: int) -> str:
+    try:
+        text = log.read_text(encoding='utf-8', errors='replace')
+    except OSError:
+        text = ''
+    lines = [line.strip() for chunk in text.split('\n') for line in chunk.split('\r')]
+    lines = [line for line in lines if line]
+    for line in reversed(lines):
+        if 'error' in line.lower():
+            return line
+    return lines[-1] if lines else f'exit status {code}'
+
+
+def run_study(study: Study, preset: str, out: Path, *, jobs: int = 1,
+              threads: int | None = None, progress: bool = True, command: str = '') -> int:
+    """Run every run of ``preset`` not yet done; 0 when all are done, 1 when any failed."""
+    specs = study.runs(preset)
+    if jobs < 1:
+        raise StudyError(f'--jobs must be >= 1, got {jobs}')
+    if threads is not None and threads < 1:
+        raise StudyError(f'--threads must be >= 1, got {threads}')
+    total_threads = threads or os.cpu_count() or 1
+    per_job = max(1, total_threads // jobs)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    lock = _lock_study(out)
+    try:
+        _check_out(out, study, preset, specs)
+        write_json(out / records.MANIFEST, {
+            'study': study.name, 'study_file': str(study.path), 'preset': preset,
+            'command': command, 'definition': study.data,
+            'runs': [manifest_entry(s) for s in specs]})
+        (out / 'configs').mkdir(exist_ok=True)
+        (out / 'logs').mkdir(exist_ok=True)
+        (out / 'runs').mkdir(exist_ok=True)
+        pending = [s for s in specs
+                   if not records.is_done(records.run_dir(out, s.name), s.config)]
+        print(f'{study.name} ({preset}): {len(specs)} runs, {len(specs) - len(pending)} done, '
+              f'{len(pending)} to run, {jobs} at a time with {per_job} physics thread(s) each',
+              flush=True)
+        if not pending:
+            return 0 if not records.read_failures(out) else 1
+        rates = recorded_rates(out, specs)
+        missing = sorted({(s.task, s.arch) for s in pending} - set(rates))
+        source = 'the records of the runs so far'
+        if missing:
+            rates.update(probe_rates(missing, per_job))
+            source = (f'a {PROBE_STEPS}-step probe of {len(missing)} task/arch pair(s)'
+                      + (' and the records so far' if len(missing) < len(rates) else ''))
+        seconds = sum(remaining_seconds(out, s, rates) for s in pending) / jobs
+        print(f'estimated time: {format_seconds(seconds)} (from {source}; evolved '
+              'controllers survive longer than random ones, so take it as a lower bound)',
+              flush=True)
+        return _run_pending(out, pending, jobs, per_job, progress)
+    finally:
+        lock.close()
+
+
+def _start(out: Path, spec: RunSpec, per_job: int, quiet: bool) -> subprocess.Popen:
+    config_path = out / 'configs' / f'{spec.name}.yaml'
+    write_config(config_path, spec.config)
+    log = out / 'logs' / f'{spec.name}.log'
+    log.write_text('', encoding='utf-8')
+    command = [sys.executable, '-m', 'lowg_evolution.study.worker',
+               '--parent', str(os.getpid()), '--log', str(log),
+               '--out', str(records.run_dir(out, spec.name)), '--',
+               '--config', str(config_path), '--threads', str(per_job)]
+    if quiet:
+        command.append('--no-progress')
+    return subprocess.Popen(command, stdout=subprocess.DEVNULL if quiet else None)
+
+
+def _run_pending(out: Path, pending: list[RunSpec], jobs: int, per_job: int,
+                 progress: bool) -> int:
+    failures = records.read_failures(out)
+    queue = list(pending)
+    running = {}
+    total = len(pending)
+    finished = 0
+    quiet = jobs > 1 or not progress
+    try:
+        while queue or running:
+            while queue and len(running) < jobs:
+                spec = queue.pop(0)
+                directory = records.run_dir(out, spec.name)
+                what = 'resuming' if (directory / 'checkpoint.npz').is_file() else 'starting'
+                print(f'[{finished + len(running) + 1}/{total}] {spec.name}: {what}',
+                      file=sys.stderr, flush=True)
+                running[spec.name] = (_start(out, spec, per_job, quiet), spec, time.time())
+            time.sleep(0.2)
+            for name, (process, spec, started) in list(running.items()):
+                code = process.poll()
+                if code is None:
+                    continue
+                del running[name]
+                finished += 1
+                directory = records.run_dir(out, name)
+                if code == 0 and records.is_done(directory, spec.config):
+                    failures.pop(name, None)
+                    final = records.final_result(directory)
+                    print(f'[{finished}/{total}] {name}: done in {time.time() - started:.0f} s, '
+                          f'final test median {final["median"]:.1f}', file=sys.stderr,
+                          flush=True)
+                else:
+                    failures[name] = _last_error(out / 'logs' / f'{name}.log', code)
+                    print(f'[{finished}/{total}] {name}: FAILED: {failures[name]}',
+                          file=sys.stderr, flush=True)
+                records.write_failures(out, failures)
+    except KeyboardInterrupt:
+        for process, _, _ in running.values():
+            try:
+                process.wait(timeout=30)  # lowg-evolve checkpoints and exits on Ctrl-C
+            except subprocess.TimeoutExpired:
+                process.kill()
+        print(f'interrupted; continue with the same command (runs in {out} resume from their '
+              'checkpoints)', file=sys.stderr)
+        return 130
+    if failures:
+        print(f'{len(failures)} run(s) failed: ' + '; '.join(f'{k}: {v}'
+              for k, v in failures.items()), file=sys.stderr)
+        return 1
+    print(f'all runs done; report with: lowg-study report {shlex.quote(str(out))}')
+    return 0
+
+
+# -- status ----------------------------------------------------------------------------------
+def study_status(out: Path) -> list[dict]:
+    """Per run: name, state (done / running / failed / pending), generations, seconds left."""
+    out = Path(out)
+    manifest = records.read_manifest(out)
+    specs = [spec_from_manifest(e) for e in manifest['runs']]
+    failures = records.read_failures(out)
+    rates = recorded_rates(out, specs)
+    rows = []
+    for spec in specs:
+        directory = records.run_dir(out, spec.name)
+        done_generations = len(records.history(directory))
+        if records.is_done(directory, spec.config):
+            state = 'done'
+        elif records.is_running(directory):
+            state = 'running'
+        elif spec.name in failures:
+            state = 'failed'
+        else:
+            state = 'pending'
+        rows.append({'name': spec.name, 'state': state, 'generations': done_generations,
+                     'of': spec.config['generations'],
+                     'seconds_left': remaining_seconds(out, spec, rates),
+                     'error': failures.get(spec.name, '') if state == 'failed' else ''})
+    return rows
