@@ -2,12 +2,19 @@
 
 Every genome runs the same episodes (seeds from ``--seed``). Prints the median, mean and
 standard deviation of the returns and, for several genomes, Welch's t-test p-value of
-each pair (thesis 4.4) and an optional box plot. ``--json`` ends with one JSON object
-holding everything, per-episode ``returns`` and ``episode_lengths`` included.
+each pair (thesis 4.4) and an optional box plot, one box per genome, labelled by its run
+directory (the directory of a ``best.npz``; the file's stem for other names) or by
+``--label``. ``--json`` ends with one JSON object holding everything, per-episode
+``returns`` and ``episode_lengths`` included; it is printed even when the box plot fails.
+
+Every argument is checked before any episode runs. A genome runs on the task it was
+evolved on; ``--task`` names another only with ``--transfer`` (a Moon gait on Mars, say),
+and genomes of different tasks are run together only on a ``--task`` given.
 """
 import argparse
 from itertools import combinations
 import json
+import os
 from pathlib import Path
 import sys
 
@@ -24,40 +31,123 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='lowg-evaluate', description=__doc__.split('\n\n')[0])
     p.add_argument('--genome', type=Path, nargs='+', required=True, help='genome file(s)')
     p.add_argument('--task', choices=TASKS, help='default: the task the genome was evolved on')
+    p.add_argument('--transfer', action='store_true',
+                   help='allow --task to differ from the task a genome was evolved on')
     p.add_argument('--episodes', type=int, default=100)
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--steps', type=int, help="episode length cap (default: the task's)")
     p.add_argument('--threads', type=int)
     p.add_argument('--boxplot', type=Path, help='write a box plot of the returns (PNG)')
+    p.add_argument('--label', action='append',
+                   help='box plot label of a genome, once per --genome in their order '
+                   '(default: the run directory of best.npz, the stem of other files)')
     p.add_argument('--graph', action='store_true', help='evaluate through the ROS 2 nodes')
     p.add_argument('--graphs', type=int, default=1,
                    help='with --graph: sim + controller pairs sharing the episodes (default 1)')
-    p.add_argument('--ray', metavar='local|auto|HOST:PORT',
-                   help="evaluate on Ray workers (see lowg-evolve --ray; pip install '.[ray]')")
     p.add_argument('--json', action='store_true', help='end with one JSON line')
     return p
 
 
+def default_labels(paths) -> list[str]:
+    """One label per genome: a ``best.npz``'s run directory name, another file's stem;
+    where two would be equal, as many more parent directories as it takes."""
+    def parts(path: Path) -> list[str]:
+        path = Path(os.path.abspath(path))
+        run = list(path.parent.parts) if path.name == 'best.npz' else \
+            [*path.parent.parts, path.stem]
+        return [p for p in run if p != os.sep] or [path.stem]
+
+    runs = [parts(p) for p in paths]
+    depth = [1] * len(runs)
+    while True:
+        labels = ['/'.join(r[-d:]) for r, d in zip(runs, depth)]
+        clashing = [i for i, label in enumerate(labels) if labels.count(label) > 1
+                    and depth[i] < len(runs[i])]
+        if not clashing:
+            return labels
+        for i in clashing:
+            depth[i] += 1
+
+
+def check_arguments(args) -> None:
+    """Refuse any bad argument in one line (ValueError), before any work."""
+    if args.episodes < 1:
+        raise ValueError(f'--episodes must be >= 1, got {args.episodes}')
+    if args.steps is not None and args.steps < 1:
+        raise ValueError(f"--steps must be >= 1 (or left out for the task's length), "
+                         f'got {args.steps}')
+    if args.threads is not None and args.threads < 1:
+        raise ValueError(f'--threads must be >= 1, got {args.threads}')
+    if args.seed < 0:
+        raise ValueError(f'--seed must be >= 0, got {args.seed}')
+    if args.graphs != 1 and not args.graph:
+        raise ValueError('--graphs needs --graph')
+    if not 1 <= args.graphs <= 64:
+        raise ValueError(f'--graphs must be in [1, 64], got {args.graphs}')
+    if args.transfer and args.task is None:
+        raise ValueError('--transfer needs --task (the task to test the genomes on)')
+    seen = set()
+    for path in args.genome:
+        key = os.path.abspath(path)
+        if key in seen:
+            raise ValueError(f'--genome {path} is given twice')
+        seen.add(key)
+    if args.label is not None and len(args.label) != len(args.genome):
+        raise ValueError(f'--label is given {len(args.label)} times for '
+                         f'{len(args.genome)} genomes; give one per --genome, in order')
+    if args.boxplot is not None:
+        box = args.boxplot
+        parent = box.parent if str(box.parent) else Path('.')
+        if box.is_dir():
+            raise ValueError(f'--boxplot {box} is a directory, expected a PNG file name')
+        if not parent.is_dir():
+            raise ValueError(f'--boxplot {box}: the directory {parent} does not exist')
+        if not os.access(parent, os.W_OK):
+            raise ValueError(f'--boxplot {box}: the directory {parent} is not writable')
+
+
+def _resolve_task(paths, records, task: str | None, transfer: bool) -> str:
+    """The one task every genome runs on, refusing a mismatch in one line."""
+    evolved = {str(p): r.task for p, r in zip(paths, records)}
+    if task is None:
+        if len(set(evolved.values())) > 1:
+            listed = ', '.join(f'{p}: {t}' for p, t in evolved.items())
+            raise ValueError(f'the genomes were evolved on different tasks ({listed}); give '
+                             '--task and --transfer to test them all on one')
+        return records[0].task
+    if not transfer:
+        for path, own in evolved.items():
+            if own != task:
+                raise ValueError(f'{path} was evolved on {own}, not {task}; add --transfer '
+                                 f'to test it on {task} anyway')
+    return task
+
+
 def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, graph=False,
-                     graphs=1, ray=None):
-    """Return {label: {median, mean, std, returns, episode_lengths, failures}}."""
+                     graphs=1, transfer=False, labels=None):
+    """Return {path: {label, task, evolved_on, median, mean, std, returns,
+    episode_lengths, failures}}; every genome is checked before the first episode."""
     records = [load_genome(p) for p in paths]
-    task = task or records[0].task
+    task = _resolve_task(paths, records, task, transfer)
     spec = make_task(task)
-    seeds = episode_seeds(seed, 0, episodes, purpose=3)
-    results = {}
+    policies = []
     for path, record in zip(paths, records):
         policy = record.policy()
         if (policy.obs_dim, policy.act_dim) != (spec.obs_dim, spec.act_dim):
             raise ValueError(f'{path}: the genome was built for observations of '
                              f'{policy.obs_dim} and actions of {policy.act_dim}; task {task!r} '
                              f'has {spec.obs_dim} and {spec.act_dim}')
+        policies.append(policy)
+    labels = list(labels) if labels is not None else default_labels(paths)
+    seeds = episode_seeds(seed, 0, episodes, purpose=3)
+    results = {}
+    for path, record, policy, label in zip(paths, records, policies, labels):
+        if record.task != task:
+            print(f'note: {path} (evolved on {record.task}) is tested on {task}',
+                  file=sys.stderr)
         if graph:
             from lowg_evolution.graph_evaluator import GraphEvaluator
             evaluator = GraphEvaluator(task, policy, steps=steps, graphs=graphs)
-        elif ray:  # Ray is imported only here
-            from lowg_evolution.ray_evaluation import make_ray_evaluator
-            evaluator = make_ray_evaluator(ray, task, policy, threads=threads, steps=steps)
         else:
             evaluator = BatchEvaluator(task, policy, threads=threads, steps=steps)
         try:
@@ -65,12 +155,13 @@ def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, grap
         finally:
             evaluator.close()
         returns = outcome.returns[0]
-        label = str(path)
-        results[label] = {'task': task, 'episodes': episodes, 'seed': seed,
-                          'median': float(np.median(returns)), 'mean': float(returns.mean()),
-                          'std': float(returns.std()), 'returns': returns.tolist(),
-                          'episode_lengths': outcome.lengths[0].tolist(),
-                          'failures': int(outcome.failures[0].sum())}
+        results[str(path)] = {'label': label, 'task': task, 'evolved_on': record.task,
+                              'episodes': episodes, 'seed': seed,
+                              'median': float(np.median(returns)),
+                              'mean': float(returns.mean()), 'std': float(returns.std()),
+                              'returns': returns.tolist(),
+                              'episode_lengths': outcome.lengths[0].tolist(),
+                              'failures': int(outcome.failures[0].sum())}
     return results
 
 
@@ -90,16 +181,10 @@ def welch_pvalues(results: dict) -> dict:
 @cli_errors
 def main(argv=None) -> int:
     args = build_parser().parse_args(ros_args_stripped(argv))
-    if args.episodes < 1:
-        raise ValueError(f'--episodes must be >= 1, got {args.episodes}')
-    if args.graphs != 1 and not args.graph:
-        raise ValueError('--graphs needs --graph')
-    if args.ray and args.graph:
-        raise ValueError('--ray and --graph exclude each other')
-    if not 1 <= args.graphs <= 64:
-        raise ValueError(f'--graphs must be in [1, 64], got {args.graphs}')
+    check_arguments(args)
     results = evaluate_genomes(args.genome, args.task, args.episodes, args.seed, args.steps,
-                               args.threads, args.graph, args.graphs, args.ray)
+                               args.threads, args.graph, args.graphs, args.transfer,
+                               args.label)
     print(f'{"genome":40s} {"median":>10s} {"mean":>10s} {"std":>9s} {"mean length":>12s}')
     for label, r in results.items():
         print(f'{label[-40:]:40s} {r["median"]:10.2f} {r["mean"]:10.2f} {r["std"]:9.2f} '
@@ -110,14 +195,21 @@ def main(argv=None) -> int:
         summary['welch_p'] = pvalues
         for pair, p in pvalues.items():
             print(f'Welch t-test {pair}: p = {p:.3g}')
+    failed = None
     if args.boxplot:
-        from lowg_evolution.plots import plot_boxes
+        from lowg_evolution import plots
 
-        plot_boxes({Path(k).stem: v['returns'] for k, v in results.items()}, args.boxplot,
-                   f'{args.episodes} episodes, seed {args.seed}')
-        print(f'box plot: {args.boxplot}')
+        try:
+            plots.plot_boxes({r['label']: r['returns'] for r in results.values()},
+                             args.boxplot, f'{args.episodes} episodes, seed {args.seed}')
+            print(f'box plot: {args.boxplot}')
+        except (OSError, ValueError) as error:  # the results are still written below
+            failed = f'cannot write the box plot {args.boxplot}: {error}'
     if args.json:
         print(json.dumps(summary))
+    if failed:
+        print(f'lowg-evaluate: error: {failed}', file=sys.stderr)
+        return 1
     return 0
 
 
