@@ -13,9 +13,15 @@ and returns the sim's per-episode results as
 observations are bit-identical; only the energy term sees ``effort / limit`` instead of
 the action).
 
-With ``graphs=N`` it starts N sim + controller pairs, pair ``g`` in namespace
-``/lowg_<g>``, and shares the episodes out between them (a client thread per pair): on
-two cores two lockstep pairs run about 1.6 times as many steps per second as one.
+Each evaluator runs its nodes in namespaces of its own (``/lowg_<token>_<g>`` for pair
+``g``, ``token`` drawn at random, :func:`lowg_evolution.graph_supervisor.
+private_namespaces`), so that it talks only to the nodes it started: a stale sim or
+controller on the same ROS domain (an earlier run's, another run's) cannot answer it.
+The nodes end when this process ends, however it ends (see ``Graph``).
+
+With ``graphs=N`` it starts N sim + controller pairs and shares the episodes out between
+them (a client thread per pair): on two cores two lockstep pairs run about 1.6 times as
+many steps per second as one.
 
 With ``attach=True`` it starts no processes and drives a sim and controller that are
 already running (e.g. from ``launch/rover_graph.launch.py evolve:=true``; the sim must be
@@ -46,10 +52,11 @@ class GraphEvaluator:
     episode from reset to result); a silent controller ends in TimeoutError after it.
     ``startup_timeout_s``: how long the nodes may take to come up.
 
-    ``graphs``: how many sim + controller pairs run side by side. One graph runs in the
-    root namespace (``/joint_states``, ``/lowg_sim``, ...); with ``graphs=N > 1`` pair
-    ``g`` runs in namespace ``/lowg_<g>`` and has a client (and a thread) of its own, and
-    the episodes are shared out between the pairs. A lockstep pair keeps about one core
+    ``graphs``: how many sim + controller pairs run side by side. Pair ``g`` runs in
+    namespace ``/lowg_<token>_<g>`` (``/lowg_<token>_0/joint_states``,
+    ``/lowg_<token>_0/lowg_sim``, ...; ``token`` is this evaluator's own) and has a
+    client (and with ``graphs > 1`` a thread) of its own; the episodes are shared out
+    between the pairs. A lockstep pair keeps about one core
     busy (its sim and its controller take turns), so two pairs use two cores. Each
     episode's result depends only on its genome and seed, so the results do not depend
     on ``graphs``.
@@ -66,7 +73,12 @@ class GraphEvaluator:
             raise UserError('evaluation through the ROS graph needs rclpy: install the .[ros] '
                             'extra or source a ROS 2 Jazzy install') from None
         from lowg_evolution.graph_client import GraphClient
-        from lowg_evolution.graph_supervisor import controller_command, Graph, sim_command
+        from lowg_evolution.graph_supervisor import (
+            controller_command,
+            Graph,
+            private_namespaces,
+            sim_command,
+        )
         from lowg_rover_sim.spec import ALL_ROVER_TASKS as ROVER_TASKS
         from lowg_snn_controller.genome_file import save_genome
 
@@ -101,7 +113,7 @@ class GraphEvaluator:
             if steps:
                 self.clients[0].set_sim_parameter('max_steps', int(steps))
             return
-        namespaces = [''] if graphs == 1 else [f'/lowg_{g}' for g in range(graphs)]
+        namespaces = private_namespaces(graphs)
         commands = {}
         for g, namespace in enumerate(namespaces):
             suffix = f'_{g}' if g else ''

@@ -15,11 +15,24 @@ have the same graph in ``launch/rover_graph.launch.py``.
 import argparse
 import os
 from pathlib import Path
+import secrets
 import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
+
+from lowg_rover_sim.node_runner import SUPERVISOR_PDEATHSIG_ENV, SUPERVISOR_PID_ENV
+
+
+def private_namespaces(graphs: int, token: str | None = None) -> list[str]:
+    """Namespaces for ``graphs`` sim + controller pairs that no other supervisor uses:
+    ``/lowg_<token>_<g>``, ``token`` 8 random hex digits by default. A supervisor that
+    runs its nodes in them talks only to the nodes it started, even with stale nodes of
+    an earlier run, or another run's, on the same ROS domain."""
+    token = secrets.token_hex(4) if token is None else token
+    return [f'/lowg_{token}_{g}' for g in range(graphs)]
 
 
 def _in_namespace(argv: list[str], namespace: str | None) -> list[str]:
@@ -80,6 +93,11 @@ class Graph:
     ``log_dir``: each process's stdout and stderr go to ``<log_dir>/<name>.log``
     (None: inherited). ``env``: their environment (default: this one, with
     ``ROS_AUTOMATIC_DISCOVERY_RANGE`` defaulted to ``LOCALHOST``).
+
+    The nodes end with this process, however it ends (SIGKILL included): each is told
+    this process's pid (``LOWG_SUPERVISOR_PID``), and :func:`lowg_rover_sim.node_runner.
+    run_node` stops the node once its supervisor is gone (on Linux through the kernel's
+    parent-death signal, asked for when :meth:`start` runs in the main thread).
     """
 
     def __init__(self, commands: dict[str, list[str]], *, log_dir=None, env=None):
@@ -98,6 +116,10 @@ class Graph:
         self._logs = {}
 
     def start(self) -> 'Graph':
+        self.env[SUPERVISOR_PID_ENV] = str(os.getpid())
+        # the kernel's parent-death signal follows the thread that started the child
+        main_thread = threading.current_thread() is threading.main_thread()
+        self.env[SUPERVISOR_PDEATHSIG_ENV] = '1' if main_thread else '0'
         for name, argv in self.commands.items():
             out = None
             if self.log_dir is not None:
@@ -204,9 +226,11 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
         if not Path(args.genome).is_file():
             raise FileNotFoundError(f'{args.genome}: no such genome file')
+        pairing = 'realtime' if args.mode == 'realtime' else 'exact'
         graph = Graph({'sim': sim_command(args.task, args.mode, seed=args.seed,
                                           real_time_factor=args.real_time_factor),
-                       'controller': controller_command(args.genome)})
+                       'controller': controller_command(args.genome,
+                                                        input_pairing=pairing)})
         stopping = []
 
         def on_signal(signum, frame):

@@ -15,6 +15,16 @@ gymnasium nor rclpy (rclpy is imported when a node runs).
 - Teardown: destroying the node and shutting rclpy down may take at most
   ``TEARDOWN_GRACE_S`` seconds; a teardown that hangs (seen, rarely, with several nodes
   stopping at once) ends the process with exit 0 and a note on stderr.
+- Supervisor: when the environment names the process that started this node
+  (``LOWG_SUPERVISOR_PID``, set by :class:`lowg_evolution.graph_supervisor.Graph`), the
+  node ends when that process ends, however it ends (SIGKILL included), so that no
+  orphaned node outlives its run. On Linux the kernel sends SIGTERM at the parent's death
+  (``prctl(PR_SET_PDEATHSIG)``, asked for only when ``LOWG_SUPERVISOR_PDEATHSIG=1``: the
+  kernel ties it to the parent's thread that started the node, so the supervisor sets it
+  only when that thread is its main thread); everywhere a watcher thread checks every
+  ``SUPERVISOR_POLL_S`` whether the supervisor is still this process's parent (alive at
+  all, if it is not the parent) and stops the node as a SIGTERM would. A supervisor that
+  is already gone when the node starts ends it at once (exit 0, a note on stderr).
 """
 import os
 import signal
@@ -23,6 +33,12 @@ import threading
 
 #: seconds the node's teardown (destroying the node, shutting rclpy down) may take
 TEARDOWN_GRACE_S = 5.0
+#: the environment variables through which a supervisor names itself to its nodes
+SUPERVISOR_PID_ENV = 'LOWG_SUPERVISOR_PID'
+SUPERVISOR_PDEATHSIG_ENV = 'LOWG_SUPERVISOR_PDEATHSIG'
+#: seconds between two checks of the watcher thread
+SUPERVISOR_POLL_S = 0.5
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 def _executor():
@@ -49,6 +65,11 @@ def run_node(node_factory, argv=None) -> int:
     from lowg_rover_sim.cli import ros_args_only, UserError
     from lowg_rover_sim.spin import spin
 
+    supervisor = supervisor_pid()
+    if supervisor is not None:
+        if not _follow_supervisor(supervisor):
+            sys.stderr.write(f'lowg: supervisor process {supervisor} is gone; not starting\n')
+            return 0
     node = None
     try:
         rclpy.init(args=['lowg'] + ros_args_only(argv))
@@ -78,6 +99,63 @@ def run_node(node_factory, argv=None) -> int:
             _ignore_stop_signals()
         _teardown(node)
     return 0
+
+
+def supervisor_pid() -> int | None:
+    """The pid in ``LOWG_SUPERVISOR_PID`` (None when unset, empty or not a pid)."""
+    value = os.environ.get(SUPERVISOR_PID_ENV, '').strip()
+    return int(value) if value.isdigit() and int(value) > 0 else None
+
+
+def _follow_supervisor(pid: int) -> bool:
+    """Arrange for this process to stop when process ``pid`` ends; False if it already has."""
+    parent = os.getppid() == pid
+    if parent and os.environ.get(SUPERVISOR_PDEATHSIG_ENV) == '1':
+        _set_parent_death_signal(signal.SIGTERM)
+    if not _supervisor_alive(pid, parent):  # it ended before the death signal was set
+        return False
+    watcher = threading.Thread(target=_watch_supervisor, args=(pid, parent),
+                               name='lowg-supervisor-watch', daemon=True)
+    watcher.start()
+    return True
+
+
+def _set_parent_death_signal(signum: int) -> bool:
+    """Linux: the kernel sends ``signum`` to this process when its parent thread ends."""
+    if not sys.platform.startswith('linux'):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(_PR_SET_PDEATHSIG, int(signum), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _supervisor_alive(pid: int, parent: bool) -> bool:
+    if parent:  # an orphan is re-parented at once, even while its parent is a zombie
+        return os.getppid() == pid
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, another user's
+        return True
+    return True
+
+
+def _watch_supervisor(pid: int, parent: bool) -> None:
+    stop = threading.Event()
+    while _supervisor_alive(pid, parent):
+        stop.wait(SUPERVISOR_POLL_S)
+    sys.stderr.write(f'lowg: supervisor process {pid} is gone; stopping\n')
+    sys.stderr.flush()
+    os.kill(os.getpid(), signal.SIGTERM)  # the node's own clean stop
+    stop.wait(TEARDOWN_GRACE_S + 10.0)  # a node that does not stop is ended all the same
+    sys.stderr.write('lowg: the node did not stop after its supervisor ended; exiting\n')
+    sys.stderr.flush()
+    os._exit(1)
 
 
 def _ignore_stop_signals() -> None:

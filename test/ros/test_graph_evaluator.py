@@ -82,7 +82,8 @@ def test_bad_commands_dropped_counted_and_sim_keeps_running(graph, genomes):
     before = graph.evaluate(genomes[:1], SEEDS[:1])
     probe = Probe()
     try:
-        pub = probe.node.create_publisher(Float64MultiArray, '/effort_controller/commands', 10)
+        topic = f'{graph.client.namespace}/effort_controller/commands'  # the graph's own
+        pub = probe.node.create_publisher(Float64MultiArray, topic, 10)
         wait_until(lambda: pub.get_subscription_count() > 0, 10, probe.spin, 'the sim')
         bad = [[1.0] * 12, [], [math.nan] + [0.0] * 12, [math.inf] * 13, [0.0] * 500]
         for data in bad:
@@ -99,7 +100,7 @@ def test_bad_commands_dropped_counted_and_sim_keeps_running(graph, genomes):
     after = graph.evaluate(genomes[:1], SEEDS[:1])
     np.testing.assert_array_equal(after.returns, before.returns)
     log = (graph._dir / 'logs' / 'sim.log').read_text()
-    assert 'dropped a command on /effort_controller/commands: 12 values, expected 13' in log
+    assert f'dropped a command on {topic}: 12 values, expected 13' in log
     assert f'({len(bad) + 1} dropped so far)' in log
     assert 'Traceback' not in log
 

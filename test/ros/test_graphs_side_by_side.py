@@ -16,13 +16,16 @@ SEEDS = [11, 12]
 
 
 def test_two_graphs_side_by_side_equal_headless():
-    """Two sim + controller pairs in namespaces /lowg_0 and /lowg_1 share the episodes out
-    (by genome, and by seed for a single genome) and give the headless results."""
+    """Two sim + controller pairs in namespaces /lowg_<token>_0 and /lowg_<token>_1 share
+    the episodes out (by genome, and by seed for a single genome) and give the headless
+    results."""
     policy = snn_policy()
     three = policy.init_genomes(np.random.default_rng(0), 3)
     headless = BatchEvaluator(TASK, policy, threads=1, steps=STEPS)
     with GraphEvaluator(TASK, policy, steps=STEPS, timeout_s=20.0, graphs=2) as evaluator:
-        assert [c.sim for c in evaluator.clients] == ['/lowg_0/lowg_sim', '/lowg_1/lowg_sim']
+        token = evaluator.clients[0].namespace[len('/lowg_'):-len('_0')]
+        assert [c.sim for c in evaluator.clients] == [f'/lowg_{token}_0/lowg_sim',
+                                                      f'/lowg_{token}_1/lowg_sim']
         for batch, seeds in ((three, SEEDS), (three[:1], [3, 4, 5])):
             expected = headless.evaluate(batch, seeds)
             through_ros = evaluator.evaluate(batch, seeds)

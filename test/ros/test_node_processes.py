@@ -128,7 +128,8 @@ def test_two_graphs_one_stalled_controller_times_out_and_both_stop(tmp_path):
     try:
         assert (evaluator.evaluate(genomes, [5]).lengths == 20).all()
         evaluator.graph.processes['controller_1'].send_signal(signal.SIGSTOP)
-        with pytest.raises(TimeoutError, match=r'/lowg_1/lowg_(controller|sim).*within 5 s'):
+        stalled = evaluator.clients[1].namespace
+        with pytest.raises(TimeoutError, match=rf'{stalled}/lowg_(controller|sim).*within 5 s'):
             evaluator.evaluate(genomes, [5, 6])
     finally:
         codes = evaluator.close()
