@@ -18,8 +18,10 @@ time and, at epoch ends, the re-tested best.
 int64, the generation numbers 0 .. G-1, and ``fitness`` (G, P) float64, row g the fitness
 the optimizer was told for the P individuals it asked in generation g (row 0: the initial
 population; GA: the elites with their known fitness, then the new mutants; DE: the trial
-vectors; NES, CMA-ES: the generation's samples), NaN where an individual got no fitness
-(a failed evaluation). Read it with ``np.load(path, allow_pickle=False)``.
+vectors; NES, CMA-ES: the generation's samples), NaN where an individual failed (an
+episode of its evaluation ended by a non-finite action or unstable physics, or it got
+no fitness; the optimizer was told the mean return of what it ran). Read it with
+``np.load(path, allow_pickle=False)``.
 
 A checkpoint of generation 0 is written before the first evaluation; after every
 generation ``best.npz``, ``history.csv``, ``population_fitness.npz`` and
@@ -376,13 +378,16 @@ class Evolution:
                 fitness = np.array(optimizer.known_fitness, dtype=np.float64)
                 new = np.isnan(fitness)
                 seeds = episode_seeds(cfg.seed, generation, cfg.episodes, PURPOSE_EVALUATION)
+                saved_row = fitness.copy()
                 if new.any():
                     result = evaluator.evaluate(population[new], seeds)
                     fitness[new] = result.fitness()
+                    saved_row[new] = np.where(result.failures.any(axis=1), np.nan,
+                                              fitness[new])
                     evaluations += int(new.sum())
                     env_steps += result.env_steps
                 optimizer.tell(fitness)
-                fitness_rows.append(fitness.copy())
+                fitness_rows.append(saved_row)
                 genomes, current = optimizer.current()
                 retest_seeds = episode_seeds(cfg.seed, generation, cfg.retest_episodes,
                                              PURPOSE_RETEST)

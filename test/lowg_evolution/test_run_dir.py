@@ -130,6 +130,15 @@ def test_config_naming_a_directory(tmp_path, capsys):
     assert 'is a directory' in one_line_error(capsys)
 
 
+def test_a_yaml_error_names_the_file_and_the_line(tmp_path, capsys):
+    config = tmp_path / 'broken.yaml'
+    config.write_text('task: moon\nhyper: {F: 0.5\nseed: 1\n')
+    assert main(['--config', str(config), '--out', str(tmp_path / 'r')]) == 2
+    line = one_line_error(capsys)
+    assert str(config) in line and 'line 3' in line
+    assert not (tmp_path / 'r').exists()
+
+
 def test_out_below_a_file(tmp_path, capsys):
     (tmp_path / 'file').write_text('x')
     assert evolve(tmp_path / 'file' / 'run', '--generations', '1') == 2
@@ -222,3 +231,35 @@ def test_population_fitness_holds_every_individual_of_every_generation(tmp_path,
         assert np.nanmax(saved['fitness'], axis=1).tolist() == best
     else:  # generation 0: the initial population, all evaluated, is the population
         assert float(rows[0].split(',')[1]) == np.nanmax(saved['fitness'][0])
+
+
+def test_population_fitness_is_nan_where_an_individual_failed(tmp_path):
+    from dataclasses import replace
+
+    from lowg_evolution.evaluation import BatchEvaluator
+    from lowg_evolution.evolution import Evolution
+    from lowg_evolution.run_config import load_run_config
+
+    class FirstIndividualFails:  # fault injection on the real evaluator's results
+        def __init__(self, task, policy, cfg):
+            self.inner = BatchEvaluator(task, policy, threads=2, steps=cfg.steps)
+
+        def evaluate(self, genomes, seeds):
+            result = self.inner.evaluate(genomes, seeds)
+            failures = result.failures.copy()
+            failures[0, -1] = True
+            return replace(result, failures=failures)
+
+        def close(self):
+            self.inner.close()
+
+    config = load_run_config(None, task='moon', arch='snn', algo='ga', generations=2,
+                             population=12, episodes=2, epoch=5, steps=30, seed=3,
+                             final_episodes=2)
+    Evolution(config, tmp_path / 'run', evaluator_factory=FirstIndividualFails).run(
+        progress=False)
+    saved = npz_arrays(tmp_path / 'run' / 'population_fitness.npz')['fitness']
+    # generation 0: individual 0 is the first evaluated; generation 1: the first mutant,
+    # row 1 after the elite, whose known fitness stays
+    assert np.isnan(saved[0, 0]) and np.isfinite(saved[0, 1:]).all()
+    assert np.isfinite(saved[1, 0]) and np.isnan(saved[1, 1]) and np.isfinite(saved[1, 2:]).all()
