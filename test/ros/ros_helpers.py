@@ -18,10 +18,12 @@ def write_genome(path, policy, seed=0):
     return save_genome(path, genome, policy.description(), TASK, 0.0)
 
 
-def start_graph(tmp_path, *, controller_genome=None, sim_args=None, **sim_kwargs):
+def start_graph(tmp_path, *, controller_genome=None, sim_args=None, input_pairing='exact',
+                **sim_kwargs):
     commands = {'sim': sim_command(TASK, **sim_kwargs) + list(sim_args or [])}
     if controller_genome is not None:
-        commands['controller'] = controller_command(controller_genome)
+        commands['controller'] = controller_command(controller_genome,
+                                                    input_pairing=input_pairing)
     return Graph(commands, log_dir=tmp_path / 'logs').start()
 
 

@@ -229,3 +229,36 @@ def test_lockstep_pause_and_step(tmp_path):
         probe.close()
         codes = graph.stop()
     assert codes == {'sim': 0, 'controller': 0}
+
+
+def test_realtime_sim_stamps_its_imu_apart_and_the_realtime_controller_drives_it(tmp_path):
+    """lowg-sim --mode realtime stamps /imu 3 ms after /joint_states, as a separate IMU
+    driver would, and a controller pairing the latest inputs (the hardware path) drives
+    it: the joint states carry its efforts, not the watchdog's zeros."""
+    from sensor_msgs.msg import Imu, JointState
+
+    genome = write_genome(tmp_path / 'g.npz', snn_policy())
+    graph = start_graph(tmp_path, controller_genome=genome, mode='realtime',
+                        input_pairing='realtime')
+    probe = Probe()
+    joints, imu = [], []
+    try:
+        _wait_up(graph)
+        probe.node.create_subscription(JointState, '/joint_states', joints.append, 50)
+        probe.node.create_subscription(Imu, '/imu', imu.append, 50)
+        wait_until(lambda: sum(any(m.effort) for m in joints) >= 20, 60, probe.spin,
+                   'joint states that carry the efforts of the controller')
+    finally:
+        probe.close()
+        codes = graph.stop()
+    assert codes == {'sim': 0, 'controller': 0}, graph.describe()
+
+    def ns(msg):
+        return msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+
+    joint_stamps, imu_stamps = {ns(m) for m in joints}, {ns(m) for m in imu}
+    assert not joint_stamps & imu_stamps  # never the encoders' instant
+    offsets = {i - j for j in joint_stamps for i in imu_stamps if 0 <= i - j < 20_000_000}
+    assert offsets == {3_000_000}
+    efforts = [np.asarray(m.effort) for m in joints if any(m.effort)]
+    assert all(e.shape == (13,) and np.isfinite(e).all() for e in efforts)
