@@ -36,6 +36,23 @@ genome = policy.init_genomes(np.random.default_rng(0), 1)
 evaluator.evaluate(genome, [1])  # a long episode: the nodes are busy when it is killed
 """
 
+# The graph started from a thread that then ends: the kernel's parent-death signal would
+# follow that thread, so the supervisor does not ask for it; the nodes must live on, and
+# end through run_node's watcher once the supervisor is killed.
+THREAD_SUPERVISOR = """
+import json, threading, time
+from lowg_evolution.graph_evaluator import GraphEvaluator
+from lowg_snn_controller import make_policy
+
+made = []
+starter = threading.Thread(target=lambda: made.append(
+    GraphEvaluator('moon', make_policy('snn', 35, 13), steps=50, timeout_s=60.0)))
+starter.start()
+starter.join()
+print(json.dumps({n: p.pid for n, p in made[0].graph.processes.items()}), flush=True)
+time.sleep(600)
+"""
+
 
 def _gone(pid: int) -> bool:
     """Ended: no such process, or a zombie nobody has reaped yet."""
@@ -100,6 +117,28 @@ def test_nodes_end_when_their_supervisor_dies(signum):
         _kill_all([p for p in nodes.values() if not _gone(p)])
     assert not alive, f'nodes {alive} outlived their supervisor by {NODES_END_WITHIN_S} s'
     print(f'nodes ended {elapsed:.2f} s after their supervisor')
+
+
+def test_nodes_started_from_a_thread_outlive_the_thread_not_the_supervisor():
+    supervisor = subprocess.Popen([sys.executable, '-c', THREAD_SUPERVISOR],
+                                  stdout=subprocess.PIPE, text=True, env=dict(os.environ))
+    nodes = {}
+    try:
+        line = supervisor.stdout.readline()
+        assert line, 'the supervisor did not start its graph'
+        nodes = json.loads(line)
+        # the thread that started them has ended; they run on (a second and more)
+        still = _wait_gone(nodes.values(), 2.0)
+        assert sorted(still) == sorted(nodes.values()), 'a node ended with its thread'
+        supervisor.kill()
+        supervisor.wait(30)
+        alive = _wait_gone(nodes.values(), NODES_END_WITHIN_S)
+    finally:
+        if supervisor.poll() is None:
+            supervisor.kill()
+            supervisor.wait()
+        _kill_all([p for p in nodes.values() if not _gone(p)])
+    assert not alive, f'nodes {alive} outlived their supervisor by {NODES_END_WITHIN_S} s'
 
 
 def test_stale_nodes_on_the_domain_cannot_answer_a_new_run(tmp_path):
