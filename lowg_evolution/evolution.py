@@ -157,19 +157,6 @@ def saved_config(path: Path) -> dict | None:
     return saved if isinstance(saved, dict) else None
 
 
-def saved_settings(out_dir: Path) -> dict | None:
-    """The settings of the run in ``out_dir``: its checkpoint's (what its state matches),
-    else its config.yaml's; None when it has neither."""
-    out_dir = Path(out_dir)
-    saved = saved_config(out_dir / 'checkpoint.npz') \
-        if (out_dir / 'checkpoint.npz').is_file() else None
-    if saved is None and (out_dir / 'config.yaml').is_file():
-        saved = _read_mapping(out_dir / 'config.yaml')
-        if saved is None:
-            raise RunDirError(f'{out_dir / "config.yaml"} is not a mapping of run settings')
-    return saved
-
-
 def _saved_fitness_rows(data: dict, generations: int, width: int):
     """The per-individual fitness rows of a checkpoint (NaN rows for a checkpoint written
     before they were saved)."""

@@ -10,7 +10,7 @@ import signal
 import sys
 import threading
 
-from lowg_evolution.evolution import Evolution, saved_settings
+from lowg_evolution.evolution import Evolution, saved_config
 from lowg_evolution.run_config import ALGOS, ARCHS, load_run_config
 from lowg_rover_sim.cli import cli_errors, ros_args_stripped
 from lowg_rover_sim.tasks import TASKS
@@ -86,13 +86,17 @@ def main(argv=None) -> int:
                  generations=args.generations, population=args.population,
                  episodes=args.episodes, epoch=args.epoch, seed=args.seed,
                  threads=args.threads, steps=args.steps, early_stop=args.early_stop)
-    saved = saved_settings(args.out) if args.resume and args.config is None \
-        and args.out.is_dir() else None
-    if saved is not None:  # continue with the run's own settings, flags over them
+    checkpoint = args.out / 'checkpoint.npz'
+    saved = saved_config(checkpoint) if args.resume and args.config is None \
+        and checkpoint.is_file() else None
+    if saved is not None:  # continue with the settings the run's state matches
         config = load_run_config(None, **{**saved, **{k: v for k, v in flags.items()
                                                        if v is not None}})
     else:
-        config = load_run_config(args.config, **flags)
+        preset = args.config
+        if args.resume and preset is None and (args.out / 'config.yaml').is_file():
+            preset = args.out / 'config.yaml'  # continue with the run's own settings
+        config = load_run_config(preset, **flags)
     try:
         return _run(args, config)
     except OSError as error:  # a full disk, a file that vanished: one line, no traceback
