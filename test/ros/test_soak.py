@@ -41,13 +41,15 @@ def test_soak_lockstep_steps_memory_and_no_message_lost():
     genome = np.zeros((1, policy.genome_size))  # the rover stands: full-length episodes
     headless = BatchEvaluator(TASK, policy, threads=1, steps=STEPS)
     steps, chunks, start_rss, seed = 0, 0, None, 1000
-    began = time.monotonic()
+    graph_seconds, began = 0.0, time.monotonic()
     with GraphEvaluator(TASK, policy, steps=STEPS, timeout_s=60.0) as evaluator:
         pids = {name: p.pid for name, p in evaluator.graph.processes.items()}
         while steps < total_steps:
             seeds = np.arange(seed, seed + CHUNK)
             seed += CHUNK
+            start = time.perf_counter()
             through_ros = evaluator.evaluate(genome, seeds)
+            graph_seconds += time.perf_counter() - start
             expected = headless.evaluate(genome, seeds)
             np.testing.assert_array_equal(through_ros.lengths, expected.lengths)
             np.testing.assert_allclose(through_ros.returns, expected.returns, rtol=1e-9)
@@ -55,12 +57,10 @@ def test_soak_lockstep_steps_memory_and_no_message_lost():
             chunks += 1
             if start_rss is None:
                 start_rss = {name: rss_kib(pid) for name, pid in pids.items()}
-                warm_steps, warm_at = steps, time.monotonic()
         end_rss = {name: rss_kib(pid) for name, pid in pids.items()}
-        elapsed = time.monotonic() - warm_at
-    print(f'\nsoak: {steps} lockstep steps in {chunks * CHUNK} episodes, '
-          f'{time.monotonic() - began:.0f} s ({(steps - warm_steps) / elapsed:.0f} steps/s '
-          'after the first chunk); no message lost')
+    print(f'\nsoak: {steps} lockstep steps in {chunks * CHUNK} episodes through the graph, '
+          f'{graph_seconds:.0f} s in the graph ({steps / graph_seconds:.0f} steps/s), '
+          f'{time.monotonic() - began:.0f} s with the headless checks; no message lost')
     for name in pids:
         growth = end_rss[name] / start_rss[name] - 1
         print(f'  {name}: VmRSS {start_rss[name]} KiB after the first chunk, '
