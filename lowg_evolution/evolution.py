@@ -343,7 +343,8 @@ class Evolution:
             evaluations, env_steps = int(data['evaluations']), int(data['env_steps'])
             stopped = bool(data['stopped_early'])
             fitness_rows = list(_saved_fitness_rows(data, start, cfg.population))
-            self.repaired = self._restore_files(rows, fitness_rows)
+            if start > 0:  # a checkpoint of generation 0 has nothing to rebuild
+                self.repaired = self._restore_files(rows, fitness_rows)
         write_config(self.out_dir / 'config.yaml', cfg.to_dict())
         if self.resume_from is None:  # generation 0's state: a Ctrl-C from here resumes
             self._write_checkpoint(optimizer, 0, rows, epoch_best, evaluations, env_steps,

@@ -263,3 +263,19 @@ def test_population_fitness_is_nan_where_an_individual_failed(tmp_path):
     # row 1 after the elite, whose known fitness stays
     assert np.isnan(saved[0, 0]) and np.isfinite(saved[0, 1:]).all()
     assert np.isfinite(saved[1, 0]) and np.isnan(saved[1, 1]) and np.isfinite(saved[1, 2:]).all()
+
+
+def test_resume_of_a_run_stopped_before_its_first_checkpoint(tmp_path, capsys):
+    """Ctrl-C between config.yaml and the first checkpoint: --resume starts it over with
+    its own settings, and a plain rerun points to --resume (issue 15 finding 3)."""
+    straight, stopped = tmp_path / 'straight', tmp_path / 'stopped'
+    assert evolve(straight, '--algo', 'ga', '--generations', '2') == 0
+    stopped.mkdir()
+    (stopped / 'config.yaml').write_bytes((straight / 'config.yaml').read_bytes())
+    capsys.readouterr()
+    assert evolve(stopped, '--algo', 'ga', '--generations', '2') == 2
+    assert '--resume' in one_line_error(capsys)
+    assert main(['--out', str(stopped), '--resume', '--no-progress']) == 0
+    for name in ('best.npz', 'population_fitness.npz'):
+        a, b = npz_arrays(straight / name), npz_arrays(stopped / name)
+        assert all(a[k].tobytes() == b[k].tobytes() for k in a)
