@@ -376,11 +376,15 @@ class RayEvaluator:
             if not in_flight and not self._starting:
                 raise RayClusterError('no Ray worker is left and none can be started '
                                       f'({lost_workers} lost in this evaluation)')
+            # with no slice running, only replacement workers can come: wait as for a start
+            timeout = self.slice_timeout_s if in_flight else START_TIMEOUT_S
             ready, _ = ray.wait(list(in_flight) + list(self._starting), num_returns=1,
-                                timeout=self.slice_timeout_s)
+                                timeout=timeout)
             if not ready:
-                raise RayClusterError(f'no slice finished within {self.slice_timeout_s:.0f} s'
-                                      ' (is the cluster still up?)')
+                raise RayClusterError(
+                    f'no slice finished within {timeout:.0f} s (is the cluster still up?)'
+                    if in_flight else f'no Ray worker is left ({lost_workers} lost in this '
+                    f'evaluation) and no replacement started within {timeout:.0f} s')
             for ref in ready:
                 if ref in self._starting:
                     actor = self._worker_started(ref)
@@ -390,8 +394,8 @@ class RayEvaluator:
                 index, actor = in_flight.pop(ref)
                 try:
                     block = ray.get(ref)
-                except ray.exceptions.RayTaskError as error:
-                    raise error.as_instanceof_cause() from None  # the evaluator's own error
+                except ray.exceptions.RayTaskError as error:  # the evaluator's own error
+                    raise (error.cause or error.as_instanceof_cause()) from None
                 except ray.exceptions.RayError as error:
                     losses[index] += 1
                     self.retried_slices += 1

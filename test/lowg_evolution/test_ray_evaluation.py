@@ -77,6 +77,16 @@ def test_ray_local_gives_the_local_evaluators_bits(session, task):
         local.close()
 
 
+def test_an_error_of_the_remote_evaluator_reaches_the_caller_as_itself(session):
+    evaluator = RayEvaluator('moon', policy_for('ant'), session, steps=STEPS, workers=1)
+    try:
+        genomes = policy_for('ant').init_genomes(np.random.default_rng(0), 2)
+        with pytest.raises(ValueError, match="the controller is built for obs .* task 'moon'"):
+            evaluator.evaluate(genomes, [1])
+    finally:
+        evaluator.close()
+
+
 def _listening(process):
     try:
         return [c for c in process.net_connections('inet') if c.status == psutil.CONN_LISTEN
