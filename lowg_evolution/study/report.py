@@ -180,9 +180,9 @@ class Report:
         first = next((r for r in self.runs), None)
         if first is not None:
             c = first.spec.config
-            self._md(f'Protocol: population {c["population"]}, {c["episodes"]} episodes per '
+            self._md(f'Protocol: population {c["population"]}, {c["episodes"]} episode(s) per '
                      f'new individual, re-test of the population on {c["retest_episodes"]} '
-                     f'every {c["epoch"]} generations, {c["generations"]} generations'
+                     f'episodes every {c["epoch"]} generations, {c["generations"]} generations'
                      f'{" (early stop)" if c["early_stop"] else ""}, final test of the best '
                      f'on {c["final_episodes"]} episodes; seeds '
                      f'{sorted({r.spec.seed for r in self.runs})}.', '')
@@ -297,6 +297,8 @@ class Report:
         if columns_field:
             group_fields += columns_field if isinstance(columns_field, list) \
                 else [columns_field]
+        order = ('task', 'arch', 'algo')
+        group_fields.sort(key=lambda f: order.index(f) if f in order else len(order))
         configurations = self._configurations(runs, group_fields)
         series = {_display(k): [(np.array([h['generation'] for h in r.history]),
                                  np.array([h['best'] for h in r.history]))

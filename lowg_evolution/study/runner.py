@@ -23,6 +23,7 @@ from lowg_evolution.study.spec import RunSpec, Study, StudyError
 
 PROBE_STEPS = 100      # episode length of the throughput probe
 PROBE_ROWS = 64        # individuals x episodes of the probe's batch
+RUN_OVERHEAD_S = 4.0   # a worker's start (interpreter, imports, envs), measured on 2 cores
 
 
 def spec_from_manifest(entry: dict) -> RunSpec:
@@ -179,7 +180,8 @@ def run_study(study: Study, preset: str, out: Path, *, jobs: int = 1,
             rates.update(probe_rates(missing, per_job))
             source = (f'a {PROBE_STEPS}-step probe of {len(missing)} task/arch pair(s)'
                       + (' and the records so far' if len(missing) < len(rates) else ''))
-        seconds = sum(remaining_seconds(out, s, rates) for s in pending) / jobs
+        seconds = sum(remaining_seconds(out, s, rates) + RUN_OVERHEAD_S
+                      for s in pending) / jobs
         print(f'estimated time: {format_seconds(seconds)} (from {source}; evolved '
               'controllers survive longer than random ones, so take it as a lower bound)',
               flush=True)
@@ -277,6 +279,7 @@ def study_status(out: Path) -> list[dict]:
             state = 'pending'
         rows.append({'name': spec.name, 'state': state, 'generations': done_generations,
                      'of': spec.config['generations'],
-                     'seconds_left': remaining_seconds(out, spec, rates),
+                     'seconds_left': remaining_seconds(out, spec, rates)
+                     + (RUN_OVERHEAD_S if state == 'pending' else 0.0),
                      'error': failures.get(spec.name, '') if state == 'failed' else ''})
     return rows

@@ -234,7 +234,7 @@ class Study:
 def _check_table(where: str, table) -> None:
     if not isinstance(table, dict):
         raise StudyError(f'{where}: expected a mapping with name, rows and statistic(s)')
-    for key in ('name', 'rows'):
+    for key in ('name', 'rows') if table.get('kind', 'table') == 'table' else ('name',):
         if key not in table:
             raise StudyError(f'{where}: missing {key!r}')
     allowed = {'name', 'title', 'where', 'rows', 'columns', 'statistic', 'statistics',
