@@ -101,7 +101,8 @@ def check_arguments(args) -> None:
         if box.is_dir():
             raise ValueError(f'--boxplot {box} is a directory, expected a PNG file name')
         if not parent.is_dir():
-            raise ValueError(f'--boxplot {box}: the directory {parent} does not exist')
+            what = 'is not a directory' if parent.exists() else 'does not exist'
+            raise ValueError(f'--boxplot {box}: the directory {parent} {what}')
         if not os.access(parent, os.W_OK):
             raise ValueError(f'--boxplot {box}: the directory {parent} is not writable')
 
