@@ -137,6 +137,7 @@ class Report:
                      for e in self.manifest['runs']]
         self.lines: list[str] = []
         self.figures: list[str] = []
+        self.leaders: list[tuple] = []
 
     # -- helpers -----------------------------------------------------------------------
     def _configurations(self, runs: list, fields) -> dict:
@@ -198,10 +199,17 @@ class Report:
                  f"Welch's t-test (scipy.stats.ttest_ind, equal_var=False, two-sided) on the "
                  f'best individual\'s final-test returns; a claim "A > B" holds when A\'s '
                  f'mean is higher with p < {stats.ALPHA}.', '')
+        self.leaders = []
         for claim in claims:
             for line in self._claim(claim):
                 self._md(line)
         self._md('')
+        snn = [item for item in self.leaders if item[1] == 'SNN']
+        if snn:
+            self._md("**Is the spiking controller ahead of the others?** (the SNN's final test "
+                     'against each other architecture, Welch p < 0.05) '
+                     + '; '.join(f'{label}: {"yes" if ahead else "no"}'
+                                 for label, _, ahead in snn) + '.', '')
 
     def _claim(self, claim: dict) -> list[str]:
         by, order = claim['by'], [str(v) for v in claim['order']]
@@ -234,6 +242,8 @@ class Report:
             if claim.get('thesis'):
                 text += f' (thesis: {claim["thesis"]})'
             lines.append(text)
+            if expect == 'order' and by == 'arch':
+                self.leaders.append((label, names[0], result['leader']))
             if expect == 'order' and len(names) > 2:
                 lines.append(f'  - {names[0]} ahead of every other: '
                              f'{"yes" if result["leader"] else "no"} ('
@@ -366,6 +376,34 @@ class Report:
             figures.curves(series, self._figure(figure),
                            f'{name}, {algo.upper()}: best fitness of the top {top}')
             self._md(f'![{name} {algo} top {top}]({figure})', '')
+
+    def seeds(self) -> None:
+        """Per configuration with several seeds: each seed's final-test median and mean."""
+        configurations = {}
+        for run in self.runs:
+            configurations.setdefault(run.spec.configuration, []).append(run)
+        if max((len(v) for v in configurations.values()), default=0) < 2:
+            return
+        seeds = sorted({r.spec.seed for r in self.runs})
+        self._md('## Seeds', '', "Each seed's final-test median (mean) per configuration, "
+                 "and the spread across seeds (std of the seeds' medians): how much one run "
+                 'of a configuration says about the configuration.', '')
+        rows = []
+        for configuration, runs in configurations.items():
+            by_seed = {r.spec.seed: r for r in runs}
+            cells = []
+            for seed in seeds:
+                run = by_seed.get(seed)
+                if run is None or run.returns is None:
+                    cells.append('n/a')
+                else:
+                    cells.append(f'{_number(float(np.median(run.returns)))} '
+                                 f'({_number(float(run.returns.mean()))})')
+            medians = [float(np.median(r.returns)) for r in runs if r.returns is not None]
+            spread = _number(float(np.std(medians))) if len(medians) > 1 else 'n/a'
+            rows.append([configuration, *cells, spread])
+        self._table(['configuration', *[f'seed {s}' for s in seeds], 'spread of the medians'],
+                    rows)
 
     def initial_populations(self) -> None:
         self._md('## Initial populations', '',
@@ -502,6 +540,7 @@ class Report:
         self.header()
         self.verdicts()
         self.tables()
+        self.seeds()
         self.initial_populations()
         timing = self.timing()
         self.failures()

@@ -117,7 +117,8 @@ def test_run_then_report(finished):
                     '- date: ', "## The thesis' claims, tested", '## Table 8: the Moon',
                     '## Table 9: SNN', '## Initial populations', '## Time',
                     '(thesis 578.8)', '(thesis 20.8)', 'Comparability', 'across seeds',
-                    '**SNN > MLP on the Moon with DE: '):
+                    '**SNN > MLP on the Moon with DE: ', '## Seeds', 'spread of the medians',
+                    'Is the spiking controller ahead of the others?'):
         assert section in report, section
     assert ' ± ' in report  # two seeds: the spread across seeds beside the mean
     figures = [line.split('](')[1].rstrip(')') for line in report.splitlines()
