@@ -7,10 +7,11 @@
 #   thesis - Appendix B: population 100, 15 episodes per new individual, the population
 #            re-tested on 30 every 100 generations, 100 generations, the best on 100.
 #   quick  - about 13 minutes on 2 cores: 6 configurations x 2 seeds. Scaled: population
-#            16, 2 episodes per new individual, 40 generations with a re-test on 4 every 10.
-#            Kept: the final test on 100 episodes, 1000-step episodes, the thesis'
-#            hyperparameters; two seeds for the spread between runs (Table 15 shows
-#            variances that large: RNN std 660-860).
+#            16, 4 episodes per new individual, 30 generations with a re-test on 8 every
+#            10 (a batch of 16 x 4 rows costs little more than 16 x 2: small batches are
+#            bound by the per-step overhead). Kept: the final test on 100 episodes, 1000-
+#            step episodes, the thesis' hyperparameters; two seeds for the spread between
+#            runs (Table 15 shows variances that large: RNN std 660-860).
 #   smoke  - a minute or two, for tests: 2 generations of 12 on 50-step episodes.
 study: ceres_low_movement_cost
 title: >-
@@ -39,10 +40,10 @@ presets:
   quick:
     seeds: [0, 1]
     population: 16
-    episodes: 2
-    generations: 40
+    episodes: 4
+    generations: 30
     epoch: 10
-    retest_episodes: 4
+    retest_episodes: 8
   smoke:
     population: 12
     episodes: 1

@@ -9,14 +9,17 @@
 #            report 500. About 5 epochs x 4.5 h per run in the thesis (Table 16).
 #   quick  - what a 2-core machine affords in about 25 minutes (measured: see
 #            docs/results/): 18 configurations x 2 seeds. Scaled: population 16 (DE's 5
-#            couples need 11), 2 episodes per new individual, 20 generations with a
-#            re-test on 4 episodes every 10 (two epochs). Kept: the final test on 100
-#            episodes (Welch's t-test compares those, as in the thesis), the episode
-#            length (1000 steps), the thesis' hyperparameters, and two seeds so that the
-#            spread between runs and a test across seeds can be reported. The thesis saw
-#            most of the gain in the first 50-100 generations and the ordering of the
-#            architectures already in the initial populations (Figs 26, 31), so 20
-#            generations test the ordering, not the final fitness.
+#            couples need 11), 4 episodes per new individual, 20 generations with a
+#            re-test on 8 episodes every 10 (two epochs). A generation of 16 x 4 rows
+#            costs little more than one of 16 x 2 (a batch this small is bound by the
+#            per-step overhead, not the physics), so the episodes were kept over more
+#            generations. Kept: the final test on 100 episodes (Welch's t-test compares
+#            those, as in the thesis), the episode length (1000 steps), the thesis'
+#            hyperparameters, and two seeds so that the spread between runs and a test
+#            across seeds can be reported. The thesis saw most of the gain in the first
+#            50-100 generations and the ordering of the architectures already in the
+#            initial populations (Figs 26, 31), so 20 generations test the ordering, not
+#            the final fitness.
 #   smoke  - a minute or two, for tests: every configuration, 2 generations of 12
 #            individuals on 50-step episodes.
 study: low_gravity
@@ -47,10 +50,10 @@ presets:
   quick:
     seeds: [0, 1]
     population: 16
-    episodes: 2
+    episodes: 4
     generations: 20
     epoch: 10
-    retest_episodes: 4
+    retest_episodes: 8
   smoke:
     population: 12
     episodes: 1
