@@ -202,7 +202,7 @@ def test_a_full_disk_is_one_line_and_leaves_the_files_whole(tmp_path, capsys, mo
 
 def test_early_stop_flags_override_the_config(tmp_path):
     config = tmp_path / 'c.yaml'
-    config.write_text('early_stop: true\nepoch: 1\nalgo: de\n')
+    config.write_text('early_stop: true\nepoch: 1\nalgo: de\nretest_episodes: 4\n')
     stopped = {}
     for flag in ('--early-stop', '--no-early-stop'):
         out = tmp_path / flag
