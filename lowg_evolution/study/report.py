@@ -77,8 +77,12 @@ def _key(labels: dict, fields) -> str:
     return '-'.join(str(labels.get(f)) for f in fields)
 
 
+ACRONYMS = ('snn', 'rnn', 'mlp', 'ga', 'nes', 'de', 'cmaes')
+
+
 def _upper(text: str) -> str:
-    return text.upper() if len(text) <= 4 else text
+    """Architectures and algorithms in capitals (SNN, DE), everything else as it is."""
+    return text.upper() if text in ACRONYMS else text
 
 
 def _display(key: str) -> str:
@@ -91,6 +95,12 @@ def _slug(text: str) -> str:
 
 def _number(value: float) -> str:
     return 'n/a' if value != value else f'{value:.1f}'
+
+
+def _duration(seconds: float) -> str:
+    if seconds != seconds:
+        return 'n/a'
+    return f'{seconds:.1f} s' + (f' ({seconds / 3600:.2f} h)' if seconds >= 360 else '')
 
 
 def _cell(runs: list, statistic: str, thesis=None) -> str:
@@ -410,14 +420,15 @@ class Report:
                  'The fitness of every individual of the random initial population '
                  "(population_fitness.npz, row 0), per task and architecture: the thesis' "
                  'Figs 26, 31 and 35 (a "small random search"). GA and DE runs of one seed '
-                 'share their initial population; each (task, arch, seed) is counted once.', '')
+                 'share their initial population; each (task, arch, seed, population) is '
+                 'counted once.', '')
         for task in dict.fromkeys(r.spec.task for r in self.runs):
             samples, missing = {}, []
             seen = set()
             for run in self.runs:
                 if run.spec.task != task:
                     continue
-                key = (run.spec.arch, run.spec.seed, run.spec.point)
+                key = (run.spec.arch, run.spec.seed, run.spec.config['population'])
                 if key in seen:
                     continue
                 data = records.population_fitness(run.directory)
@@ -483,8 +494,8 @@ class Report:
                 configuration, str(len(items)),
                 f'{np.mean([r["s_per_generation"] for r in items]):.2f}',
                 f'{np.mean([r["env_steps_per_s"] for r in items]):.0f}',
-                'n/a' if epoch_s != epoch_s else f'{epoch_s:.0f} ({epoch_s / 3600:.2f} h)',
-                '' if thesis_value is None else f'{thesis_value} ({thesis_value / 3600:.2f} h)'])
+                _duration(epoch_s),
+                '' if thesis_value is None else _duration(thesis_value)])
         header = ['configuration', 'runs', 's / generation', 'env steps / s', 's / epoch']
         if thesis:
             header.append('thesis Table 16, s / epoch (8 threads, i7-8700)')
