@@ -44,6 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--graph', action='store_true', help='evaluate through the ROS 2 nodes')
     p.add_argument('--graphs', type=int, default=1,
                    help='with --graph: sim + controller pairs sharing the episodes (default 1)')
+    p.add_argument('--ray', metavar='local|auto|HOST:PORT',
+                   help="evaluate on Ray workers (see lowg-evolve --ray; pip install '.[ray]')")
     p.add_argument('--json', action='store_true', help='end with one JSON line')
     return p
 
@@ -82,6 +84,11 @@ def check_arguments(args) -> None:
         raise ValueError(f'--seed must be >= 0, got {args.seed}')
     if args.graphs != 1 and not args.graph:
         raise ValueError('--graphs needs --graph')
+    if args.ray and args.graph:
+        raise ValueError('--ray and --graph exclude each other')
+    if args.ray:
+        from lowg_evolution.ray_evaluation import parse_address
+        parse_address(args.ray)
     if not 1 <= args.graphs <= 64:
         raise ValueError(f'--graphs must be in [1, 64], got {args.graphs}')
     if args.transfer and args.task is None:
@@ -125,7 +132,7 @@ def _resolve_task(paths, records, task: str | None, transfer: bool) -> str:
 
 
 def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, graph=False,
-                     graphs=1, transfer=False, labels=None):
+                     graphs=1, transfer=False, labels=None, ray=None):
     """Return {path: {label, task, evolved_on, median, mean, std, returns,
     episode_lengths, failures}}; every genome is checked before the first episode."""
     records = [load_genome(p) for p in paths]
@@ -149,6 +156,9 @@ def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, grap
         if graph:
             from lowg_evolution.graph_evaluator import GraphEvaluator
             evaluator = GraphEvaluator(task, policy, steps=steps, graphs=graphs)
+        elif ray:  # Ray is imported only here
+            from lowg_evolution.ray_evaluation import make_ray_evaluator
+            evaluator = make_ray_evaluator(ray, task, policy, threads=threads, steps=steps)
         else:
             evaluator = BatchEvaluator(task, policy, threads=threads, steps=steps)
         try:
@@ -185,7 +195,7 @@ def main(argv=None) -> int:
     check_arguments(args)
     results = evaluate_genomes(args.genome, args.task, args.episodes, args.seed, args.steps,
                                args.threads, args.graph, args.graphs, args.transfer,
-                               args.label)
+                               args.label, args.ray)
     print(f'{"genome":40s} {"median":>10s} {"mean":>10s} {"std":>9s} {"mean length":>12s}')
     for label, r in results.items():
         print(f'{label[-40:]:40s} {r["median"]:10.2f} {r["mean"]:10.2f} {r["std"]:9.2f} '
