@@ -153,6 +153,31 @@ def test_an_unreachable_cluster_is_a_one_line_error_not_a_hang():
         RaySession('somewhere')
 
 
+def test_lowg_evolve_and_evaluate_say_in_one_line_that_the_cluster_is_unreachable(
+        tmp_path, capsys):
+    from lowg_evolution.evaluate_cli import main as evaluate
+    from lowg_evolution.evolve_cli import main as evolve
+
+    with socket.socket() as probe:
+        probe.bind(('127.0.0.1', 0))
+        port = probe.getsockname()[1]
+    assert evolve(['--population', '12', '--generations', '1', '--no-progress', '--ray',
+                   f'127.0.0.1:{port}', '--out', str(tmp_path / 'run')]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f'cannot reach the Ray cluster at 127.0.0.1:{port}' in err[0]
+    assert evolve(['--ray', 'nowhere', '--out', str(tmp_path / 'other')]) == 2
+    assert 'expected local, auto or HOST:PORT' in capsys.readouterr().err
+    policy = policy_for('moon')
+    from lowg_snn_controller import save_genome
+
+    save_genome(tmp_path / 'g.npz', policy.init_genomes(np.random.default_rng(0), 1)[0],
+                policy.description(), 'moon', 0.0)
+    assert evaluate(['--genome', str(tmp_path / 'g.npz'), '--episodes', '2',
+                     '--ray', f'127.0.0.1:{port}']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'cannot reach the Ray cluster' in err[0]
+
+
 def test_without_ray_nothing_imports_ray(tmp_path):
     code = ('import sys\n'
             'from lowg_evolution.evolve_cli import main\n'

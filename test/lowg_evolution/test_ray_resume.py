@@ -40,20 +40,23 @@ def read_npz(path):
 
 
 def kill_tree(process: subprocess.Popen) -> list[str]:
-    """SIGKILL the driver; return the names of its Ray processes that outlived it by 10 s
-    (they are then killed, by pid, so that nothing is left on the machine)."""
+    """SIGKILL the driver; return the names of its GCS and raylet processes still alive 10 s
+    later. Every process it left (Ray's agents linger) is then killed by pid, so that
+    nothing stays on the machine."""
     descendants = psutil.Process(process.pid).children(recursive=True)
+    core = [p for p in descendants if p.name() in ('gcs_server', 'raylet')]
     process.send_signal(signal.SIGKILL)
     process.wait(timeout=30)
-    _, alive = psutil.wait_procs(descendants, timeout=10)
+    _, core_alive = psutil.wait_procs(core, timeout=10)
     names = []
-    for leftover in alive:
+    for leftover in descendants:
         try:
-            names.append(leftover.name())
+            if leftover in core_alive:
+                names.append(leftover.name())
             leftover.kill()
         except psutil.NoSuchProcess:
             pass
-    psutil.wait_procs(alive, timeout=10)
+    psutil.wait_procs(descendants, timeout=10)
     return names
 
 
@@ -72,8 +75,7 @@ def test_the_driver_killed_then_resumed_on_a_fresh_ray_ends_with_the_same_best(t
             leftovers = kill_tree(first)
     done_before = rows(out)
     assert 3 <= done_before < 12
-    # Ray's reaper ends the GCS and the raylet of a driver that died (its agents may linger)
-    assert not {'gcs_server', 'raylet'} & set(leftovers)
+    assert leftovers == []  # Ray's reaper ends the GCS and raylet of a driver that died
     resumed = subprocess.run(EVOLVE + ['--out', str(out), '--resume', '--ray', 'local',
                                        '--no-progress'],
                              capture_output=True, text=True, timeout=300)
