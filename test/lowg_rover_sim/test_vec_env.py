@@ -136,13 +136,14 @@ def test_body_touching_the_ground_ends_the_episode():
     env.reset(seed=0)
     lift_legs = np.zeros((1, 13))
     lift_legs[0, 1:12:3] = -1.0   # shoulder pitch up: the body drops onto the ground
-    for step in range(1, 300):
+    for step in range(1, 51):  # 1 s of sim time; the body lands within about 0.25 s
         _, reward, terminated, truncated, info = env.step(lift_legs)
         if terminated[0]:
             break
-    assert terminated[0] and not truncated[0] and not info['failure'][0]
+    assert terminated[0] and not truncated[0] and not info['failure'][0], \
+        f'the body should have touched the ground within 1 s (step {step})'
     assert info['reward_survive'][0] == 0.0
-    assert step < 300
+    assert env.episode_done.all()  # the episode has ended: the env is frozen
 
 
 def test_episode_is_truncated_after_the_configured_length():
