@@ -241,3 +241,23 @@ def test_welch_verdicts():
     from scipy.stats import ttest_ind
 
     assert p == ttest_ind(high, low, equal_var=False).pvalue
+
+
+def test_a_directory_of_another_study_or_in_use_is_refused(tmp_path, capsys):
+    import fcntl
+    import json
+
+    path = study_file(tmp_path, TINY)
+    other = tmp_path / 'other'
+    other.mkdir()
+    (other / 'study.json').write_text(json.dumps({'study': 'low_gravity', 'preset': 'quick',
+                                                  'runs': []}))
+    assert main(['run', str(path), '--preset', 'smoke', '--out', str(other)]) == 2
+    assert "holds study 'low_gravity' preset 'quick'" in capsys.readouterr().err
+    busy = tmp_path / 'busy'
+    busy.mkdir()
+    with open(busy / '.study.lock', 'w') as lock:  # as a running lowg-study holds it
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        assert main(['run', str(path), '--preset', 'smoke', '--out', str(busy)]) == 2
+    assert 'another lowg-study run is working in' in capsys.readouterr().err
+    assert not (busy / 'runs').exists()
