@@ -15,6 +15,7 @@ from pathlib import Path
 import shlex
 import sys
 
+from lowg_evolution.study.records import read_manifest
 from lowg_evolution.study.runner import format_seconds, run_study, study_status
 from lowg_evolution.study.spec import load_study
 from lowg_rover_sim.cli import cli_errors, ros_args_stripped
@@ -40,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def print_status(out: Path) -> int:
     rows = study_status(out)
+    jobs = max(1, int(read_manifest(out).get('jobs', 1)))
     width = max(len(r['name']) for r in rows) if rows else 4
     left = 0.0
     counts = {}
@@ -54,8 +56,8 @@ def print_status(out: Path) -> int:
         print(f'{row["name"]:<{width}}  {row["state"]:<8} {detail}')
     summary = ', '.join(f'{counts.get(s, 0)} {s}' for s in ('done', 'running', 'failed',
                                                           'pending'))
-    print(f'{len(rows)} runs: {summary}; about {format_seconds(left)} left (one at a time, '
-          'at the rates the runs measured)')
+    print(f'{len(rows)} runs: {summary}; about {format_seconds(left / jobs)} left ({jobs} at '
+          'a time, at the rates the runs measured)')
     return 0
 
 

@@ -161,7 +161,7 @@ def run_study(study: Study, preset: str, out: Path, *, jobs: int = 1,
         _check_out(out, study, preset, specs)
         write_json(out / records.MANIFEST, {
             'study': study.name, 'study_file': str(study.path), 'preset': preset,
-            'command': command, 'definition': study.data,
+            'command': command, 'jobs': jobs, 'definition': study.data,
             'runs': [manifest_entry(s) for s in specs]})
         (out / 'configs').mkdir(exist_ok=True)
         (out / 'logs').mkdir(exist_ok=True)
