@@ -43,7 +43,7 @@ def curves(series: dict, path: Path, title: str) -> None:
     ax.set_ylabel('best fitness')
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
-    if series:
+    if any(series.values()):
         ax.legend(fontsize=7, ncol=2)
     _save(fig, path)
 

@@ -242,8 +242,8 @@ class Report:
                          for v in order]
             if any(not v for v in per_value):
                 missing = [n for n, v in zip(names, per_value) if not v]
-                lines.append(f'- **{claim_text} on {label}**: not tested ({", ".join(missing)} '
-                             'has no finished run)')
+                lines.append(f'- **{claim_text} on {label}**: not tested (no finished run of '
+                             f'{", ".join(missing)})')
                 continue
             pooled = [np.concatenate([r.returns for r in v]) for v in per_value]
             result = stats.verdict(names, pooled, expect)
