@@ -21,8 +21,9 @@
 #            keeps the chosen value and its neighbours), population 16 (NES samples 16),
 #            2 episodes, 15 generations of 200-step episodes, final test on 20 episodes:
 #            enough to rank the points, not to reproduce Figs 32-34. Not measured in full
-#            on this machine (estimated 30-40 minutes); run it with --jobs 1.
-#   smoke  - a minute or two, for tests: two points per algorithm, 2 generations of 12.
+#            on this machine (estimated 30-40 minutes, less with --jobs 2).
+#   smoke  - a minute or two, for tests: two GA points, one NES, one DE, 2 generations of
+#            12 on 50-step episodes (an Ant run costs about 20 s to start: its envs).
 study: grid_search
 title: Grid search of the hyperparameters (thesis 4.3, Appendix A), MLP on Ant
 description: >-
@@ -80,8 +81,8 @@ presets:
     steps: 50
     grid:
       ga: {sigma: [0.05, 0.1]}
-      nes: {learning_rate: [0.01, 0.05]}
-      de: {F: [0.1, 0.5]}
+      nes: {learning_rate: [0.01]}
+      de: {F: [0.1]}
 tables:
   - name: Appendix A
     kind: grid_top
