@@ -108,7 +108,10 @@ def _spawn(out, generations):
     return subprocess.Popen([sys.executable, '-m', 'lowg_evolution.evolve_cli', *SMALL,
                              '--algo', 'de', '--generations', str(generations),
                              '--out', str(out)], env=env, cwd=REPO,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            # a shell's background job inherits SIGINT ignored, and
+                            # Python then raises no KeyboardInterrupt: as in a terminal
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def test_resume_refuses_a_different_configuration(tmp_path, capsys):
@@ -123,8 +126,10 @@ def test_sigint_stops_cleanly_with_a_checkpoint(tmp_path):
     out = tmp_path / 'run'
     proc = _spawn(out, 200)
     deadline = time.time() + 120
-    while time.time() < deadline and not (out / 'history.csv').exists():
-        time.sleep(0.05)
+    history = out / 'history.csv'
+    while time.time() < deadline and not (
+            history.exists() and len(history.read_text().splitlines()) >= 2):
+        time.sleep(0.05)  # until a generation is done: the header alone is generation 0
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err.decode()

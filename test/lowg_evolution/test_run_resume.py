@@ -33,7 +33,10 @@ def spawn(tiny: list, out: Path, algo: str, generations: int) -> subprocess.Pope
     return subprocess.Popen([sys.executable, '-m', 'lowg_evolution.evolve_cli', *tiny,
                              '--algo', algo, '--generations', str(generations),
                              '--out', str(out)], env=env, cwd=REPO,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            # a shell's background job inherits SIGINT ignored, and
+                            # Python then raises no KeyboardInterrupt: as in a terminal
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def wait_for(condition, what: str, timeout_s: float = 180.0) -> None:
