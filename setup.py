@@ -23,6 +23,7 @@ for package in ROS_PACKAGES[::-1]:  # colcon checks the last entry of package.xm
     data_files.append((f'lib/{package}', [f'scripts/{package}/{e}' for e in EXECUTABLES[package]]))
 data_files += [
     ('share/lowg_rover_sim/config', sorted(glob('config/*.yaml'))),
+    ('share/lowg_rover_sim/config/studies', sorted(glob('config/studies/*.yaml'))),
     ('share/lowg_rover_sim/urdf', sorted(glob('urdf/*'))),
     ('share/lowg_rover_sim/launch', sorted(glob('launch/*.py'))),
 ]

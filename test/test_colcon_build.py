@@ -12,7 +12,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ('lowg_rover_sim', 'lowg_snn_controller', 'lowg_evolution')
 EXECUTABLES = {
-    'lowg_evolution': ('evolve', 'evaluate'),
+    'lowg_evolution': ('evolve', 'evaluate', 'study'),
     'lowg_snn_controller': ('controller',),
     'lowg_rover_sim': ('sim', 'bench', 'record', 'render'),
 }
@@ -65,6 +65,7 @@ def test_data_files_installed(colcon_install):
     share = colcon_install / 'share' / 'lowg_rover_sim'
     assert (share / 'urdf' / 'rover.urdf').is_file()
     assert list((share / 'config').glob('*.yaml'))
+    assert (share / 'config' / 'studies' / 'low_gravity.yaml').is_file()
 
 
 @pytest.mark.parametrize('name', ['record', 'render'])
