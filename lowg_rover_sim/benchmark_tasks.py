@@ -42,6 +42,16 @@ class GymnasiumTask(Task):
         qvel = self._init_qvel + noise_scale * rng.standard_normal(self.model.nv)
         return qpos, qvel
 
+    def forward_and_ctrl_reward(self, buf, x_before, actions):
+        """Swimmer's and HalfCheetah's reward: ``forward_reward_weight`` * dx/dt and
+        ``-ctrl_cost_weight * sum(action^2)``; never terminates."""
+        x_velocity = (self.x_position(buf) - x_before) / self.dt_s
+        terms = {
+            'reward_forward': self.forward_reward_weight * x_velocity,
+            'reward_ctrl': -self.ctrl_cost_weight * np.sum(np.square(actions), axis=1),
+        }
+        return terms, np.zeros(actions.shape[0], dtype=bool)
+
 
 class SwimmerTask(GymnasiumTask):
     """``Swimmer-v5``: a three-link swimmer in a viscous fluid, moving forward along x.
@@ -87,13 +97,7 @@ class SwimmerTask(GymnasiumTask):
     def observe(self, buf, rows=slice(None)):
         return np.concatenate([buf.qpos[rows][:, 2:], buf.qvel[rows]], axis=1)
 
-    def reward(self, buf, x_before, actions):
-        x_velocity = (self.x_position(buf) - x_before) / self.dt_s
-        terms = {
-            'reward_forward': self.forward_reward_weight * x_velocity,
-            'reward_ctrl': -self.ctrl_cost_weight * np.sum(np.square(actions), axis=1),
-        }
-        return terms, np.zeros(actions.shape[0], dtype=bool)
+    reward = GymnasiumTask.forward_and_ctrl_reward
 
 
 class HalfCheetahTask(GymnasiumTask):
@@ -135,13 +139,7 @@ class HalfCheetahTask(GymnasiumTask):
     def observe(self, buf, rows=slice(None)):
         return np.concatenate([buf.qpos[rows][:, 1:], buf.qvel[rows]], axis=1)
 
-    def reward(self, buf, x_before, actions):
-        x_velocity = (self.x_position(buf) - x_before) / self.dt_s
-        terms = {
-            'reward_forward': self.forward_reward_weight * x_velocity,
-            'reward_ctrl': -self.ctrl_cost_weight * np.sum(np.square(actions), axis=1),
-        }
-        return terms, np.zeros(actions.shape[0], dtype=bool)
+    reward = GymnasiumTask.forward_and_ctrl_reward
 
 
 class AntTask(GymnasiumTask):
