@@ -1,6 +1,8 @@
 """``lowg-study`` / ``ros2 run lowg_evolution study``: run, follow and report a study.
 
     lowg-study run config/studies/low_gravity.yaml --preset quick --out studies/lowg
+    lowg-study run config/studies/low_gravity.yaml --preset quick --out studies/lowg \
+        --ray HEAD:6379 --jobs 8 --threads 8   # 8 runs at a time on a Ray cluster
     lowg-study status studies/lowg
     lowg-study report studies/lowg        # studies/lowg/report.md, results.csv, *.png
 
@@ -32,6 +34,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--threads', type=int,
                      help='physics threads in all, split between the jobs (default: all cores)')
     run.add_argument('--no-progress', action='store_true', help='no progress bars')
+    run.add_argument('--ray', metavar='local|auto|HOST:PORT',
+                     help='run the runs as tasks on Ray: a private instance on loopback '
+                     "(local), the cluster `ray start` left here (auto) or a head's HOST:PORT; "
+                     'run directories must be on storage every node sees; same results as '
+                     "without (needs pip install '.[ray]')")
     status = sub.add_parser('status', help='done / running / pending per run, time left')
     status.add_argument('out', type=Path, help='study directory')
     report = sub.add_parser('report', help='write DIR/report.md, results.csv and figures')
@@ -70,7 +77,7 @@ def main(argv=None) -> int:
         command = 'lowg-study ' + ' '.join(shlex.quote(a) for a in (
             sys.argv[1:] if argv is None else argv))
         return run_study(study, args.preset, args.out, jobs=args.jobs, threads=args.threads,
-                         progress=not args.no_progress, command=command)
+                         progress=not args.no_progress, command=command, ray=args.ray)
     if args.command == 'status':
         return print_status(args.out)
     from lowg_evolution.study.report import write_report

@@ -8,6 +8,15 @@ continues to the same results, bit for bit, as an uninterrupted run. A killed
 ``lowg-study`` takes its workers with it (they die with their parent), and the same
 command started again carries on. A failed run is recorded in ``DIR/failures.json`` with
 its error; the others go on.
+
+With ``ray`` (``--ray local|auto|HOST:PORT``) each run is a Ray task instead of a local
+subprocess (:class:`RayRun`): the task starts the same worker on whichever node has
+``threads`` CPUs free, so results are the same as without Ray. The run directories must be
+on storage that every node sees at the same path (with ``--ray local``: this machine). A
+task whose worker process or node dies is retried (``RAY_TASK_RETRIES``) and resumes from
+the checkpoint; a killed driver takes its tasks with it (Ray ends a dead driver's tasks,
+and the worker dies with its Ray worker process), and the same command resumes as ever.
+Ray is imported only when ``ray`` is given.
 """
 import fcntl
 import os
@@ -20,10 +29,12 @@ import time
 from lowg_evolution.run_files import write_config, write_json
 from lowg_evolution.study import records
 from lowg_evolution.study.spec import RunSpec, Study, StudyError
+from lowg_evolution.study.worker import run_here
 
 PROBE_STEPS = 100      # episode length of the throughput probe
 PROBE_ROWS = 64        # individuals x episodes of the probe's batch
 RUN_OVERHEAD_S = 4.0   # a worker's start (interpreter, imports, envs), measured on 2 cores
+RAY_TASK_RETRIES = 3   # how often a run's Ray task may lose its process or node
 
 
 def spec_from_manifest(entry: dict) -> RunSpec:
@@ -145,13 +156,18 @@ def _last_error(log: Path, code: int) -> str:
 
 
 def run_study(study: Study, preset: str, out: Path, *, jobs: int = 1,
-              threads: int | None = None, progress: bool = True, command: str = '') -> int:
-    """Run every run of ``preset`` not yet done; 0 when all are done, 1 when any failed."""
+              threads: int | None = None, progress: bool = True, command: str = '',
+              ray: str | None = None) -> int:
+    """Run every run of ``preset`` not yet done; 0 when all are done, 1 when any failed.
+    ``ray``: run them as tasks on that Ray cluster (``local``, ``auto`` or ``HOST:PORT``)."""
     specs = study.runs(preset)
     if jobs < 1:
         raise StudyError(f'--jobs must be >= 1, got {jobs}')
     if threads is not None and threads < 1:
         raise StudyError(f'--threads must be >= 1, got {threads}')
+    if ray is not None:
+        from lowg_evolution.ray_evaluation import parse_address
+        parse_address(ray)  # a malformed address is refused before anything is written
     total_threads = threads or os.cpu_count() or 1
     per_job = max(1, total_threads // jobs)
     out = Path(out)
@@ -173,39 +189,126 @@ def run_study(study: Study, preset: str, out: Path, *, jobs: int = 1,
               flush=True)
         if not pending:
             return 0 if not records.read_failures(out) else 1
-        rates = recorded_rates(out, specs)
-        missing = sorted({(s.task, s.arch) for s in pending} - set(rates))
-        source = 'the records of the runs so far'
-        if missing:
-            rates.update(probe_rates(missing, per_job))
-            source = (f'a {PROBE_STEPS}-step probe of {len(missing)} task/arch pair(s)'
-                      + (' and the records so far' if len(missing) < len(rates) else ''))
-        seconds = sum(remaining_seconds(out, s, rates) + RUN_OVERHEAD_S
-                      for s in pending) / jobs
-        print(f'estimated time: {format_seconds(seconds)} (from {source}; evolved '
-              'controllers survive longer than random ones, so take it as a lower bound)',
-              flush=True)
-        return _run_pending(out, pending, jobs, per_job, progress)
+        if ray is None:
+            return _estimate_and_run(out, specs, pending, jobs, per_job, progress)
+        session = connect_ray(ray, cpus=total_threads, per_job=per_job)
+        try:
+            task = session.ray.remote(max_retries=RAY_TASK_RETRIES)(run_here)
+            return _estimate_and_run(out, specs, pending, jobs, per_job, progress,
+                                     start=lambda *a: RayRun(session.ray, task, *a))
+        finally:
+            session.close()
     finally:
         lock.close()
 
 
-def _start(out: Path, spec: RunSpec, per_job: int, quiet: bool) -> subprocess.Popen:
+def _estimate_and_run(out: Path, specs: list[RunSpec], pending: list[RunSpec], jobs: int,
+                      per_job: int, progress: bool, start=None) -> int:
+    """Print the estimated time, then run ``pending`` (``start``: how a run starts)."""
+    rates = recorded_rates(out, specs)
+    missing = sorted({(s.task, s.arch) for s in pending} - set(rates))
+    source = 'the records of the runs so far'
+    if missing:
+        rates.update(probe_rates(missing, per_job))
+        source = (f'a {PROBE_STEPS}-step probe of {len(missing)} task/arch pair(s)'
+                  + (' and the records so far' if len(missing) < len(rates) else ''))
+    seconds = sum(remaining_seconds(out, s, rates) + RUN_OVERHEAD_S
+                  for s in pending) / jobs
+    print(f'estimated time: {format_seconds(seconds)} (from {source}; evolved '
+          'controllers survive longer than random ones, so take it as a lower bound)',
+          flush=True)
+    return _run_pending(out, pending, jobs, per_job, progress, start=start or _start)
+
+
+def connect_ray(address: str, *, cpus: int, per_job: int):
+    """A checked :class:`~lowg_evolution.ray_evaluation.RaySession` (the project and its
+    versions on every node; a node with ``per_job`` CPUs), closed again on failure."""
+    from lowg_evolution.ray_evaluation import RaySession
+
+    session = RaySession(address, cpus=cpus)
+    try:
+        nodes = session.check_nodes()
+        most = max((int(n.get('Resources', {}).get('CPU', 0)) for n in nodes), default=0)
+        if most < per_job:
+            raise StudyError(f'a run needs {per_job} CPUs and no node of the Ray cluster '
+                             f'{address!r} has more than {most}; give fewer --threads or '
+                             'more --jobs')
+        print(f'ray: {len(nodes)} node(s), {session.cpus()} CPUs; run directories must be '
+              'on storage every node sees', flush=True)
+        return session
+    except BaseException:
+        session.close()
+        raise
+
+
+class RayRun:
+    """One run as a Ray task, with the part of Popen's interface the run loop uses
+    (``poll``, ``wait``, ``kill``). The task (:func:`~lowg_evolution.study.worker.run_here`)
+    reserves ``per_job`` CPUs; a task Ray gave up on is an exit status of 1, its error
+    appended to the run's log. Always quiet: a task's output goes nowhere but the log."""
+
+    def __init__(self, ray, task, out: Path, spec: RunSpec, per_job: int, quiet: bool):
+        self.ray = ray
+        self.log = out / 'logs' / f'{spec.name}.log'
+        arguments = _worker_arguments(out.resolve(), spec, per_job, quiet=True)
+        self.ref = task.options(num_cpus=per_job).remote(arguments, True)
+        self.code = None
+        self.cancelled = False
+
+    def poll(self) -> int | None:
+        if self.code is None:
+            ready, _ = self.ray.wait([self.ref], timeout=0)
+            if ready:
+                try:
+                    self.code = int(self.ray.get(self.ref))
+                except self.ray.exceptions.RayError as error:
+                    self.code = 1
+                    if self.cancelled:
+                        return self.code
+                    line = str(error).strip().splitlines()[0] if str(error).strip() else ''
+                    with open(self.log, 'a', encoding='utf-8') as log:
+                        log.write(f'\nray: error: the task failed ({type(error).__name__}: '
+                                  f'{line})\n')
+        return self.code
+
+    def wait(self, timeout: float) -> int:
+        """Cancel the task (its worker checkpoints and exits) and wait for it."""
+        if self.poll() is None and not self.cancelled:
+            self.cancelled = True
+            self.ray.cancel(self.ref)
+        ready, _ = self.ray.wait([self.ref], timeout=timeout)
+        if not ready:
+            raise subprocess.TimeoutExpired('ray task', timeout)
+        return self.poll()
+
+    def kill(self) -> None:
+        try:
+            self.ray.cancel(self.ref, force=True)
+        except Exception:  # noqa: BLE001 - a finished task or a gone cluster is fine
+            pass
+
+
+def _worker_arguments(out: Path, spec: RunSpec, per_job: int, quiet: bool) -> list[str]:
+    """The worker's arguments but ``--parent``; writes the run's config, empties its log."""
     config_path = out / 'configs' / f'{spec.name}.yaml'
     write_config(config_path, spec.config)
     log = out / 'logs' / f'{spec.name}.log'
     log.write_text('', encoding='utf-8')
-    command = [sys.executable, '-m', 'lowg_evolution.study.worker',
-               '--parent', str(os.getpid()), '--log', str(log),
-               '--out', str(records.run_dir(out, spec.name)), '--',
-               '--config', str(config_path), '--threads', str(per_job)]
+    arguments = ['--log', str(log), '--out', str(records.run_dir(out, spec.name)), '--',
+                 '--config', str(config_path), '--threads', str(per_job)]
     if quiet:
-        command.append('--no-progress')
+        arguments.append('--no-progress')
+    return arguments
+
+
+def _start(out: Path, spec: RunSpec, per_job: int, quiet: bool) -> subprocess.Popen:
+    command = [sys.executable, '-m', 'lowg_evolution.study.worker',
+               '--parent', str(os.getpid()), *_worker_arguments(out, spec, per_job, quiet)]
     return subprocess.Popen(command, stdout=subprocess.DEVNULL if quiet else None)
 
 
 def _run_pending(out: Path, pending: list[RunSpec], jobs: int, per_job: int,
-                 progress: bool) -> int:
+                 progress: bool, start=_start) -> int:
     failures = records.read_failures(out)
     queue = list(pending)
     running = {}
@@ -220,7 +323,7 @@ def _run_pending(out: Path, pending: list[RunSpec], jobs: int, per_job: int,
                 what = 'resuming' if (directory / 'checkpoint.npz').is_file() else 'starting'
                 print(f'[{finished + len(running) + 1}/{total}] {spec.name}: {what}',
                       file=sys.stderr, flush=True)
-                running[spec.name] = (_start(out, spec, per_job, quiet), spec, time.time())
+                running[spec.name] = (start(out, spec, per_job, quiet), spec, time.time())
             time.sleep(0.2)
             for name, (process, spec, started) in list(running.items()):
                 code = process.poll()

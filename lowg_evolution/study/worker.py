@@ -9,6 +9,9 @@ to start ``lowg-evolve``: ``--resume`` when the directory has a checkpoint, ``--
 when it holds only the settings of a run killed before its first generation, nothing in an
 empty directory. Its stderr (the progress bar, the one-line error) is also appended to
 ``FILE``, from which the study reports a failed run's error.
+
+With ``lowg-study run --ray``, :func:`run_here` is the body of a run's Ray task: it starts
+this same worker as a child of the Ray worker process (which it then dies with).
 """
 import argparse
 import ctypes
@@ -16,6 +19,7 @@ import fcntl
 import os
 from pathlib import Path
 import signal
+import subprocess
 import sys
 
 PR_SET_PDEATHSIG = 1
@@ -64,6 +68,30 @@ def evolve_arguments(args: list[str], out: Path) -> list[str]:
     return args
 
 
+def run_here(arguments: list[str], quiet: bool = True, interrupt_wait_s: float = 30.0) -> int:
+    """Run the worker with ``arguments`` (all but ``--parent``) as a child of this
+    process; its exit status. Interrupted (a Ray task cancelled), the child gets SIGINT:
+    lowg-evolve checkpoints the generation under way and exits (SIGKILL after
+    ``interrupt_wait_s``)."""
+    command = [sys.executable, '-m', 'lowg_evolution.study.worker',
+               '--parent', str(os.getpid()), *arguments]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL if quiet else None)
+    try:
+        while True:  # not one blocking wait: Ray's cancel interrupts Python code only
+            try:
+                return process.wait(timeout=0.5)
+            except subprocess.TimeoutExpired:
+                pass
+    except KeyboardInterrupt:
+        process.send_signal(signal.SIGINT)
+        try:
+            process.wait(timeout=interrupt_wait_s)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+        raise
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='lowg_evolution.study.worker')
     parser.add_argument('--parent', type=int, required=True)
@@ -72,6 +100,8 @@ def main(argv=None) -> int:
     parser.add_argument('evolve', nargs=argparse.REMAINDER)
     args = parser.parse_args(argv)
     die_with_parent(args.parent)
+    # a child of a Ray worker inherits its blocked SIGINT: unblock it for lowg-evolve's Ctrl-C
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     args.out.mkdir(parents=True, exist_ok=True)
     lock = open(args.out / LOCK_NAME, 'w')  # noqa: SIM115 - held until the process ends
     fcntl.flock(lock, fcntl.LOCK_EX)
