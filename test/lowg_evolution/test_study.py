@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 import pytest
+from tiny_study import TINY
 import yaml
 
 from lowg_evolution.study import records, stats
@@ -22,27 +23,6 @@ from lowg_evolution.study.spec import load_study, StudyError
 REPO = Path(__file__).resolve().parents[2]
 STUDIES = sorted((REPO / 'config' / 'studies').glob('*.yaml'))
 ENV = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_DOMAIN_ID': '25'}
-
-TINY = {
-    'study': 'tiny',
-    'title': 'a test study',
-    'tasks': ['moon'],
-    'archs': ['snn', 'mlp'],
-    'algos': ['de'],
-    'seeds': [0, 1],
-    'protocol': {'generations': 4, 'population': 6, 'episodes': 1, 'epoch': 2,
-                 'retest_episodes': 1, 'final_episodes': 8, 'early_stop': False, 'steps': 60},
-    'hyper': {'de': {'couples': 1}},
-    'presets': {'thesis': {}, 'quick': {}, 'smoke': {}},
-    'tables': [
-        {'name': 'Table 8', 'title': 'the Moon', 'rows': 'algo', 'columns': 'arch',
-         'statistic': 'median', 'thesis': {'de': {'mlp': -186.7, 'snn': 578.8}}},
-        {'name': 'Table 9', 'title': 'SNN', 'where': {'arch': 'snn'}, 'rows': 'algo',
-         'statistics': ['mean', 'median', 'std'],
-         'thesis': {'de': {'mean': 575.6, 'median': 578.8, 'std': 20.8}}}],
-    'comparisons': [{'label': 'the Moon', 'by': 'arch', 'order': ['snn', 'mlp'],
-                     'per': 'algo'}],
-}
 
 
 def study_file(directory: Path, data: dict, name: str = 'tiny.yaml') -> Path:

@@ -2,7 +2,7 @@
 (issue 14 section 1), Ctrl-C checkpoints the runs under way, and an unreachable cluster is
 refused in one line.
 
-The study is test_study.py's tiny test-only study (seconds per run). Each ``lowg-study``
+The study is tiny_study.py's test-only study (seconds per run). Each ``lowg-study``
 runs in its own process, so the Ray instance it starts ends with it.
 """
 import os
@@ -13,6 +13,7 @@ import sys
 import time
 
 import pytest
+from tiny_study import TINY
 import yaml
 
 from lowg_evolution.ray_evaluation import LOOPBACK_ENV, QUIET_ENV
@@ -21,27 +22,6 @@ pytest.importorskip('ray')
 
 ENV = {**os.environ, **QUIET_ENV, **LOOPBACK_ENV,
        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_DOMAIN_ID': '29'}
-
-TINY = {  # test_study.py's tiny study
-    'study': 'tiny',
-    'title': 'a test study',
-    'tasks': ['moon'],
-    'archs': ['snn', 'mlp'],
-    'algos': ['de'],
-    'seeds': [0, 1],
-    'protocol': {'generations': 4, 'population': 6, 'episodes': 1, 'epoch': 2,
-                 'retest_episodes': 1, 'final_episodes': 8, 'early_stop': False, 'steps': 60},
-    'hyper': {'de': {'couples': 1}},
-    'presets': {'thesis': {}, 'quick': {}, 'smoke': {}},
-    'tables': [
-        {'name': 'Table 8', 'title': 'the Moon', 'rows': 'algo', 'columns': 'arch',
-         'statistic': 'median', 'thesis': {'de': {'mlp': -186.7, 'snn': 578.8}}},
-        {'name': 'Table 9', 'title': 'SNN', 'where': {'arch': 'snn'}, 'rows': 'algo',
-         'statistics': ['mean', 'median', 'std'],
-         'thesis': {'de': {'mean': 575.6, 'median': 578.8, 'std': 20.8}}}],
-    'comparisons': [{'label': 'the Moon', 'by': 'arch', 'order': ['snn', 'mlp'],
-                     'per': 'algo'}],
-}
 
 
 def lowg_study(*args) -> subprocess.CompletedProcess:
