@@ -93,6 +93,14 @@ def _kill_all(pids):
             pass
 
 
+def _reap(supervisor: subprocess.Popen, nodes: dict) -> None:
+    """Whatever a test left running: the supervisor, then any node still alive."""
+    if supervisor.poll() is None:
+        supervisor.kill()
+        supervisor.wait()
+    _kill_all([p for p in nodes.values() if not _gone(p)])
+
+
 @pytest.mark.parametrize('signum', [signal.SIGKILL, signal.SIGTERM])
 def test_nodes_end_when_their_supervisor_dies(signum):
     supervisor = subprocess.Popen([sys.executable, '-c', SUPERVISOR], stdout=subprocess.PIPE,
@@ -111,10 +119,7 @@ def test_nodes_end_when_their_supervisor_dies(signum):
         alive = _wait_gone(nodes.values(), NODES_END_WITHIN_S)
         elapsed = time.monotonic() - start
     finally:
-        if supervisor.poll() is None:
-            supervisor.kill()
-            supervisor.wait()
-        _kill_all([p for p in nodes.values() if not _gone(p)])
+        _reap(supervisor, nodes)
     assert not alive, f'nodes {alive} outlived their supervisor by {NODES_END_WITHIN_S} s'
     print(f'nodes ended {elapsed:.2f} s after their supervisor')
 
@@ -134,10 +139,7 @@ def test_nodes_started_from_a_thread_outlive_the_thread_not_the_supervisor():
         supervisor.wait(30)
         alive = _wait_gone(nodes.values(), NODES_END_WITHIN_S)
     finally:
-        if supervisor.poll() is None:
-            supervisor.kill()
-            supervisor.wait()
-        _kill_all([p for p in nodes.values() if not _gone(p)])
+        _reap(supervisor, nodes)
     assert not alive, f'nodes {alive} outlived their supervisor by {NODES_END_WITHIN_S} s'
 
 
