@@ -184,6 +184,7 @@ class Evolution:
                 task_name, policy, threads=cfg.threads, reset_noise_scale=cfg.reset_noise_scale,
                 steps=cfg.steps))
         self.optimizer = self._make_optimizer()  # refuses bad hyperparameters before any work
+        self.saving = False  # True while a generation's files are written: see run()
         self._prepare_dir(resume, force)
 
     # -- the run directory -----------------------------------------------------------------
@@ -328,7 +329,11 @@ class Evolution:
 
     def run(self, progress: bool = True, should_stop=None) -> RunResult:
         """Run (or continue) the protocol; ``should_stop()`` is asked after every
-        checkpointed generation and True raises KeyboardInterrupt there."""
+        checkpointed generation and True raises KeyboardInterrupt there.
+
+        While a generation's files are written ``self.saving`` is True: a SIGINT handler
+        that defers its KeyboardInterrupt then (to ``should_stop``) keeps ``history.csv``,
+        ``best.npz`` and ``checkpoint.npz`` at the same generation."""
         cfg = self.config
         optimizer = self.optimizer
         rows, fitness_rows, start, epoch_best = [], [], 0, -np.inf
@@ -406,11 +411,15 @@ class Evolution:
                        'wall_s': round(time.perf_counter() - t_start, 3),
                        'retest_best': retest_best}
                 rows.append(row)
-                self._save_best(best_genome, best_fitness)
-                write_history(self.out_dir / 'history.csv', rows)
-                self._write_population_fitness(fitness_rows)
-                self._write_checkpoint(optimizer, generation + 1, rows, epoch_best,
-                                       evaluations, env_steps, stopped, fitness_rows)
+                self.saving = True
+                try:
+                    self._save_best(best_genome, best_fitness)
+                    write_history(self.out_dir / 'history.csv', rows)
+                    self._write_population_fitness(fitness_rows)
+                    self._write_checkpoint(optimizer, generation + 1, rows, epoch_best,
+                                           evaluations, env_steps, stopped, fitness_rows)
+                finally:
+                    self.saving = False
                 if retest_best != '' or generation + 1 == cfg.generations or generation % 10 == 0:
                     self._plot(rows)
                 generation += 1

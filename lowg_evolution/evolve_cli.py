@@ -109,14 +109,17 @@ def main(argv=None) -> int:
 class _CtrlC:
     """SIGINT raises KeyboardInterrupt and is remembered: one that Python swallows (it
     lands in a finalizer, 'Exception ignored in ...') still stops the run after the
-    generation under way."""
+    generation under way. While the evolution writes a generation's files it is only
+    remembered, so the run stops once they agree (the history and the checkpoint)."""
 
-    def __init__(self):
+    def __init__(self, evolution):
+        self.evolution = evolution
         self.requested = False
 
     def __call__(self, signum, frame):
         self.requested = True
-        raise KeyboardInterrupt
+        if not self.evolution.saving:
+            raise KeyboardInterrupt
 
 
 def _run(args, config) -> int:
@@ -126,7 +129,7 @@ def _run(args, config) -> int:
         factory = ray_evaluator_factory(args.ray, progress=stderr_note)
     evolution = Evolution(config, args.out, resume=args.resume, force=args.force,
                           evaluator_factory=factory)
-    ctrl_c = _CtrlC()
+    ctrl_c = _CtrlC(evolution)
     previous = signal.getsignal(signal.SIGINT) \
         if threading.current_thread() is threading.main_thread() else None
     if previous is signal.default_int_handler:  # not where SIGINT is ignored or handled

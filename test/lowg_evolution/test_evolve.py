@@ -140,6 +140,26 @@ def test_sigint_stops_cleanly_with_a_checkpoint(tmp_path):
     assert len((out / 'history.csv').read_text().splitlines()) == 1 + done
 
 
+def test_ctrl_c_while_a_generation_is_saved_waits_for_its_checkpoint(tmp_path, monkeypatch):
+    import lowg_evolution.evolution as evolution_module
+
+    write_history = evolution_module.write_history
+
+    def write_then_interrupt(path, rows):  # Ctrl-C between history.csv and checkpoint.npz
+        write_history(path, rows)
+        signal.raise_signal(signal.SIGINT)
+
+    monkeypatch.setattr(evolution_module, 'write_history', write_then_interrupt)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        assert run_cli(tmp_path / 'run', '--algo', 'de', '--generations', '5') == 130
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    with np.load(tmp_path / 'run' / 'checkpoint.npz', allow_pickle=False) as archive:
+        assert int(archive['generation']) == 1
+    assert len((tmp_path / 'run' / 'history.csv').read_text().splitlines()) == 2
+
+
 def test_resume_needs_only_the_run_directory(tmp_path):
     assert run_cli(tmp_path / 'run', '--algo', 'ga', '--generations', '2') == 0
     assert main(['--out', str(tmp_path / 'run'), '--resume', '--generations', '3',
