@@ -27,17 +27,13 @@ With ``attach=True`` it starts no processes and drives a sim and controller that
 already running (e.g. from ``launch/rover_graph.launch.py evolve:=true``; the sim must be
 in lockstep mode, and the controller must run a genome of the evolved architecture).
 
-``python -m lowg_evolution.graph_evaluator --bench [--graphs N]`` prints the lockstep
+``python -m lowg_evolution.tools.graph_bench [--graphs N]`` measures its lockstep
 throughput.
 """
-import argparse
 from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
-import json
 from pathlib import Path
 import shutil
-import sys
 import tempfile
-import time
 
 import numpy as np
 
@@ -235,59 +231,3 @@ class GraphEvaluator:
 
     def __exit__(self, *exc):
         self.close()
-
-
-def bench(task: str = 'moon', arch: str = 'snn', steps: int = 1000, episodes: int = 3,
-          seed: int = 0, graphs: int = 1) -> dict:
-    """Lockstep throughput through the graph (separate processes): control steps per
-    second of all ``graphs`` pairs together, each running ``episodes`` episodes."""
-    from lowg_snn_controller import make_policy
-
-    policy = make_policy(arch, 35, 13)
-    genome = policy.init_genomes(np.random.default_rng(seed), 1)
-    seeds = np.arange(episodes * graphs) + seed
-    with GraphEvaluator(task, policy, steps=steps, reset_noise_scale=0.0,
-                        graphs=graphs) as evaluator:
-        evaluator.evaluate(genome, seeds[:graphs])  # warm up every pair
-        start = time.perf_counter()
-        results = evaluator.evaluate(genome, seeds)
-        elapsed = time.perf_counter() - start
-    return {'task': task, 'arch': arch, 'graphs': int(graphs), 'episodes': int(seeds.size),
-            'env_steps': results.env_steps, 'seconds': elapsed,
-            'steps_per_s': results.env_steps / elapsed}
-
-
-def main(argv=None) -> int:
-    from lowg_rover_sim.cli import cli_errors
-
-    @cli_errors
-    def _main():
-        parser = argparse.ArgumentParser(prog='python -m lowg_evolution.graph_evaluator')
-        parser.add_argument('--bench', action='store_true', help='measure lockstep steps/s')
-        parser.add_argument('--task', default='moon')
-        parser.add_argument('--arch', default='snn')
-        parser.add_argument('--steps', type=int, default=1000)
-        parser.add_argument('--episodes', type=int, default=3, help='episodes per graph')
-        parser.add_argument('--graphs', type=int, default=1,
-                            help='sim + controller pairs side by side (default 1)')
-        parser.add_argument('--json', action='store_true')
-        args = parser.parse_args(argv)
-        if not args.bench:
-            parser.error('nothing to do: pass --bench')
-        if args.episodes < 1 or args.steps < 1:
-            raise ValueError('--episodes and --steps must be >= 1')
-        figures = bench(args.task, args.arch, args.steps, args.episodes, graphs=args.graphs)
-        if args.json:
-            print(json.dumps(figures))
-        else:
-            pairs = 'one graph' if args.graphs == 1 else f'{args.graphs} graphs together'
-            print(f'lockstep through the ROS graph ({figures["task"]}, {figures["arch"]}, '
-                  f'{pairs}): {figures["steps_per_s"]:.0f} steps/s ({figures["env_steps"]} '
-                  f'steps in {figures["seconds"]:.2f} s)')
-        return 0
-
-    return _main()
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -84,11 +84,6 @@ class RunConfig:
         check_in(self, 'reset_noise_scale', 0.0, 10.0)
         effective_config(self.controller, key='controller')
 
-    def validate(self) -> RunConfig:
-        """Return self: construction has checked every field already (kept for callers
-        written before the checks moved into ``__post_init__``; to be removed)."""
-        return self
-
     def to_dict(self) -> dict:
         return asdict(self)
 
@@ -102,9 +97,16 @@ class RunConfig:
 
 def load_run_config(path: Path | str | None, **overrides) -> RunConfig:
     """A RunConfig from a YAML preset (or the defaults), then command-line overrides
-    (None: not given). Raises ConfigError (one line naming the file and the key)."""
+    (None: not given). Raises ConfigError (one line naming the file and the key, or the
+    flag: ``--steps: expected int >= 1, got int (0)``)."""
     config = RunConfig()
     if path is not None:
         config = from_mapping(RunConfig, read_yaml(path), where=str(path))
     given = {k: v for k, v in overrides.items() if v is not None}
-    return from_mapping(RunConfig, given, where='command line', base=config)
+    try:
+        return from_mapping(RunConfig, given, base=config)
+    except ConfigError as error:
+        key, _, rest = str(error).partition(':')
+        if key in given:
+            raise ConfigError(f'--{key.replace("_", "-")}:{rest}') from None
+        raise ConfigError(f'command line: {error}') from None

@@ -220,7 +220,7 @@ class Study:
         values = {**protocol, 'task': task, 'arch': arch, 'algo': algo, 'seed': seed,
                   'hyper': hyper, 'controller': dict(s['controller'])}
         try:
-            config = RunConfig(**values).validate()
+            config = RunConfig(**values)
             build_hyper(OPTIMIZER_REGISTRY[algo][1], algo, hyper)
         except (ConfigError, ValueError, TypeError) as error:
             raise StudyError(f'{where}: run {task}/{arch}/{algo}: {_one_line(error)}') from None

@@ -19,7 +19,7 @@ from ray.cluster_utils import Cluster  # noqa: E402
 
 CONFIG = RunConfig(task='moon', arch='snn', algo='de', generations=3, population=12,
                    episodes=2, epoch=2, retest_episodes=2, final_episodes=4,
-                   early_stop=False, seed=3, threads=1, steps=60).validate()
+                   early_stop=False, seed=3, threads=1, steps=60)
 NODE = dict(num_cpus=1, node_ip_address='127.0.0.1', object_store_memory=80 * 1024 * 1024)
 
 

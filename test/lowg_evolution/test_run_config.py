@@ -97,9 +97,10 @@ def test_flags_override_the_preset_and_are_checked_the_same_way(tmp_path):
     preset = resource_path('config', 'evolve_quick.yaml')
     config = load_run_config(preset, steps=50, seed=None)
     assert (config.steps, config.seed, config.generations) == (50, 0, 30)
-    with pytest.raises(ConfigError, match=r'^command line: steps: expected int >= 1, got '
-                                          r'int \(0\)$'):
-        load_run_config(preset, steps=0)
+    with pytest.raises(ConfigError, match=r'^--steps: expected int >= 1, got int \(0\)$'):
+        load_run_config(preset, steps=0)  # named as the user typed it
+    with pytest.raises(ConfigError, match=r'^--reset-noise-scale: expected '):
+        load_run_config(preset, reset_noise_scale=-1.0)
 
 
 def test_the_presets_are_the_protocols_they_name():

@@ -1,4 +1,4 @@
-"""``python -m lowg_evolution.ray_bench``: one generation locally and on a local Ray instance.
+"""``python -m lowg_evolution.tools.ray_bench``: a generation locally and on a local Ray instance.
 
 In one run on the same cores (issue 14 section 4): a thesis-sized generation (population
 100, 15 episodes, SNN, the Moon by default) evaluated by the local ``BatchEvaluator`` and by
@@ -30,7 +30,7 @@ from lowg_snn_controller import make_policy
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog='python -m lowg_evolution.ray_bench',
+    p = argparse.ArgumentParser(prog='python -m lowg_evolution.tools.ray_bench',
                                 description=__doc__.split('\n\n')[0])
     p.add_argument('--task', choices=TASKS, default='moon')
     p.add_argument('--arch', default='snn', choices=('snn', 'rnn', 'mlp'))
