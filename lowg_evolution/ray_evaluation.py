@@ -17,7 +17,10 @@ Ray rewrites a loopback node address to the machine's external one
 (ray-project/ray#26293, ``services.resolve_ip_for_localhost``) unless
 ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``, which makes ``get_node_ip_address`` answer
 127.0.0.1; with it every Ray process binds 127.0.0.1 (tested by listing their sockets).
-No dashboard, no usage statistics.
+No dashboard, no usage statistics. ``'auto'`` is resolved here as Ray resolves it
+(``RAY_ADDRESS``, else the file the last ``ray start`` wrote): Ray reads that setting at
+import, so a cluster on loopback must be known before Ray is imported, or its driver
+dials the machine's external address and waits for ever.
 """
 from collections import deque
 import hashlib
@@ -61,6 +64,62 @@ def parse_address(address: str) -> tuple[str, int] | str:
         raise RayClusterError(f'--ray: expected local, auto or HOST:PORT (e.g. '
                               f'10.0.0.5:6379), got {address!r}')
     return host, int(port)
+
+
+def ray_temp_dir() -> Path:
+    """Ray's default temporary directory on Linux (``ray._common.utils``'s rule)."""
+    return Path(os.environ.get('RAY_TMPDIR') or os.environ.get('TMPDIR') or '/tmp') / 'ray'
+
+
+def auto_address() -> tuple[str, str] | None:
+    """Where ``--ray auto`` goes, and where that was found: ``RAY_ADDRESS``, else the
+    address the last ``ray start`` on this host wrote (``<ray temp dir>/ray_current_cluster``);
+    None when there is neither."""
+    given = os.environ.get('RAY_ADDRESS', '').strip()
+    if given and given != 'auto':
+        return given, 'RAY_ADDRESS'
+    path = ray_temp_dir() / 'ray_current_cluster'
+    try:
+        found = path.read_text(encoding='utf-8').strip()
+    except (OSError, UnicodeDecodeError):
+        return None
+    return (found, str(path)) if found else None
+
+
+def resolve_address(address: str) -> tuple:
+    """``(target, address, found_in)``: ``target`` is ``'local'``, ``(host, port)`` or
+    None (a Ray Client ``ray://`` address, passed on as it is); ``'auto'`` is replaced by
+    what :func:`auto_address` finds, ``found_in`` naming where (else None). RayClusterError
+    (one line) for a malformed address or an ``auto`` that finds none."""
+    target = parse_address(address)
+    if target != 'auto':
+        return target, address, None
+    found = auto_address()
+    if found is None:
+        raise RayClusterError('--ray auto: no Ray cluster on this host (no RAY_ADDRESS, '
+                              f'no {ray_temp_dir() / "ray_current_cluster"}): start '
+                              'one with `ray start --head`, or use --ray local')
+    address, found_in = found
+    if address.startswith('ray://'):
+        return None, address, found_in
+    try:
+        return parse_address(address), address, found_in
+    except RayClusterError:
+        raise RayClusterError(f'--ray auto: {found_in} holds {address!r}, '
+                              'expected HOST:PORT') from None
+
+
+def check_reachable(target: tuple[str, int], found_in: str | None = None) -> None:
+    """RayClusterError (one line) unless a TCP connection to the head opens within
+    ``CONNECT_TIMEOUT_S``: an unreachable cluster is an error, not a hang."""
+    host, port = target
+    try:
+        socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as error:
+        where = f', found in {found_in}' if found_in else ''
+        raise RayClusterError(f'cannot reach the Ray cluster at {host}:{port} '
+                              f'({error}{where}); start its head with `ray start '
+                              '--head` or check the address') from None
 
 
 def is_loopback(host: str) -> bool:
@@ -129,6 +188,16 @@ def _make_probe():
     return namespace['probe']
 
 
+def _keep_loopback_after_import() -> None:
+    """Ray reads ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER`` once, at import: if this process
+    imported Ray before :func:`set_loopback_environment` (a notebook, a script of the
+    user's), the setting is applied where Ray keeps it, or the instance would bind every
+    interface (tested)."""
+    from ray._private import ray_constants
+
+    ray_constants.ENABLE_RAY_CLUSTER = False
+
+
 class RaySession:
     """A connection to Ray: a private loopback instance (``'local'``), the cluster that
     ``ray start`` left on this host or ``RAY_ADDRESS`` (``'auto'``), or a head's
@@ -136,24 +205,21 @@ class RaySession:
     ``close()`` shuts down what it started and disconnects from what it joined."""
 
     def __init__(self, address: str = 'local', *, cpus: int | None = None):
-        target = parse_address(address)
+        target, address, found_in = resolve_address(address)
         self.address = address
         os.environ.update(QUIET_ENV)
-        if target == 'local' or (isinstance(target, tuple) and is_loopback(target[0])):
+        loopback = target == 'local' or (isinstance(target, tuple) and is_loopback(target[0]))
+        if loopback:
             set_loopback_environment()
         try:
             import ray
         except ImportError:
             raise RayClusterError("--ray needs Ray: pip install -e '.[ray]'") from None
         self.ray = ray
+        if loopback:
+            _keep_loopback_after_import()
         if isinstance(target, tuple):
-            host, port = target
-            try:
-                socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S).close()
-            except OSError as error:
-                raise RayClusterError(f'cannot reach the Ray cluster at {host}:{port} '
-                                      f'({error}); start its head with `ray start --head` '
-                                      'or check the address') from None
+            check_reachable(target, found_in)
         if ray.is_initialized():
             raise RayClusterError('Ray is already initialised in this process')
         kwargs = dict(log_to_driver=False, configure_logging=True, logging_level='warning')
@@ -433,9 +499,12 @@ class RayEvaluator:
 def ray_evaluator_factory(address: str, *, progress=None):
     """An ``evaluator_factory`` for :class:`~lowg_evolution.evolution.Evolution`: the run's
     evaluator on Ray at ``address``; a local instance takes ``cfg.threads`` CPUs (default
-    all). The evaluator owns its session and shuts it down on close. A malformed address
-    is refused at once."""
-    parse_address(address)
+    all). The evaluator owns its session and shuts it down on close. A malformed address,
+    an ``auto`` that finds no cluster and an unreachable head are refused at once, before
+    a run directory is touched."""
+    target, _, found_in = resolve_address(address)
+    if isinstance(target, tuple):
+        check_reachable(target, found_in)
 
     def factory(task, policy, cfg):
         return make_ray_evaluator(address, task, policy, threads=cfg.threads, steps=cfg.steps,

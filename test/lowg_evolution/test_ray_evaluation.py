@@ -165,6 +165,7 @@ def test_lowg_evolve_and_evaluate_say_in_one_line_that_the_cluster_is_unreachabl
                    f'127.0.0.1:{port}', '--out', str(tmp_path / 'run')]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f'cannot reach the Ray cluster at 127.0.0.1:{port}' in err[0]
+    assert not (tmp_path / 'run').exists()  # refused before the run directory is made
     assert evolve(['--ray', 'nowhere', '--out', str(tmp_path / 'other')]) == 2
     assert 'expected local, auto or HOST:PORT' in capsys.readouterr().err
     policy = policy_for('moon')
