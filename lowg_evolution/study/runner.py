@@ -166,8 +166,11 @@ def run_study(study: Study, preset: str, out: Path, *, jobs: int = 1,
     if threads is not None and threads < 1:
         raise StudyError(f'--threads must be >= 1, got {threads}')
     if ray is not None:
-        from lowg_evolution.ray_evaluation import parse_address
-        parse_address(ray)  # a malformed address is refused before anything is written
+        from lowg_evolution.ray_evaluation import check_reachable, resolve_address
+
+        target, _, found_in = resolve_address(ray)  # refused before anything is written:
+        if isinstance(target, tuple):  # a malformed address, no cluster, an unreachable one
+            check_reachable(target, found_in)
     total_threads = threads or os.cpu_count() or 1
     per_job = max(1, total_threads // jobs)
     out = Path(out)

@@ -59,6 +59,7 @@ def test_an_unreachable_cluster_is_one_line_and_ray_is_not_imported_without_ray(
     assert run.returncode == 2
     assert run.stderr.count('\n') == 1 and 'cannot reach the Ray cluster at 127.0.0.1:9' \
         in run.stderr, run.stderr
+    assert not (tiny.parent / 'C').exists()  # refused before anything is written
     bad = lowg_study('run', tiny, '--preset', 'smoke', '--out', tiny.parent / 'D',
                      '--ray', 'nowhere')
     assert bad.returncode == 2 and 'expected local, auto or HOST:PORT' in bad.stderr
