@@ -7,6 +7,7 @@ import json
 import os
 from pathlib import Path
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -37,18 +38,19 @@ def free_port() -> int:
 
 
 def stop_tree(process: subprocess.Popen) -> None:
-    """End ``ray start --block`` and every process it started (SIGTERM, then SIGKILL)."""
+    """End ``ray start --block`` (SIGINT: it stops the processes it started, in about a
+    second), then SIGKILL whatever of its tree is left."""
     try:
-        tree = [psutil.Process(process.pid)] + psutil.Process(process.pid).children(
-            recursive=True)
+        tree = psutil.Process(process.pid).children(recursive=True)
     except psutil.NoSuchProcess:
         tree = []
-    for member in tree:
-        try:
-            member.terminate()
-        except psutil.NoSuchProcess:
-            pass
-    _, alive = psutil.wait_procs(tree, timeout=20)
+    process.send_signal(signal.SIGINT)
+    try:
+        process.wait(20)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait(10)
+    _, alive = psutil.wait_procs(tree, timeout=10)
     for member in alive:
         try:
             member.kill()

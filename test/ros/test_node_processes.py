@@ -39,10 +39,15 @@ def test_signals_stop_nodes_cleanly(tmp_path, signum, mode):
         time.sleep(0.5)  # running: commands flowing
         for process in graph.processes.values():
             process.send_signal(signum)
-        codes = {name: p.wait(15) for name, p in graph.processes.items()}
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and any(
+                p.poll() is None for p in graph.processes.values()):
+            time.sleep(0.05)
+        codes = {name: p.poll() for name, p in graph.processes.items()}
+        logs = {name: graph.log_tail(name, 40) for name in codes}
     finally:
         graph.stop()
-    assert codes == {'sim': 0, 'controller': 0}, graph.describe()
+    assert codes == {'sim': 0, 'controller': 0}, (graph.describe(), logs)  # None: running
     for name in codes:
         log = graph.log_tail(name, 200)
         assert 'Traceback' not in log, log
