@@ -48,6 +48,7 @@ setup(
         'numba>=0.60,<1',
         'matplotlib>=3.8,<4',
         'tqdm>=4.66,<5',
+        'threadpoolctl>=3.1,<4',  # one BLAS thread while evaluating (evaluation.py)
         'imageio>=2.34,<3',
         'imageio-ffmpeg>=0.5,<0.9',
     ],

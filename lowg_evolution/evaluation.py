@@ -7,11 +7,18 @@ The controllers are computed for a whole batch at once (rows = individual-major:
 split into two halves whose steps are pipelined, the controllers of one half running
 while the physics threads step the other. Environments run without autoreset; an ended
 episode is frozen and costs nothing more.
+
+BLAS runs on one thread while an evaluation runs (``threadpoolctl``): the physics threads
+are the parallelism, and OpenBLAS' own threads, which spin while they wait, fight them for
+the cores. On 2 cores that made an MLP on Ant 7% slower in one run and 13 times slower
+with two runs side by side (``lowg-study run --jobs 2``); the results do not change
+(``benchmarks/README.md``).
 """
 from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from lowg_rover_sim import make_vec
 from lowg_snn_controller.policy import RowController
@@ -83,6 +90,10 @@ class BatchEvaluator:
         core waits for the controllers. Rows are independent, so the results are those of
         one batch, bit for bit (tested).
         """
+        with threadpool_limits(limits=1, user_api='blas'):
+            return self._evaluate(genomes, seeds)
+
+    def _evaluate(self, genomes, seeds) -> EpisodeResults:
         genomes = np.atleast_2d(np.asarray(genomes, dtype=np.float64))
         seeds = np.asarray(seeds, dtype=np.int64).ravel()
         P = genomes.shape[0]

@@ -15,7 +15,8 @@ in the tests). So :func:`linear` only ever issues gemm calls of exactly
 (:func:`padded_rows`) and ``x`` is viewed as ``(P, E / B, B, K)``. Row ``(p, e)`` therefore
 gets the same bits whether it is computed alone (``P = E = 1``, padded to one block) or
 inside ``P = 100, E = 15``. The guarantee holds within one process configuration (same
-BLAS library, CPU kernel and thread count); it is not a cross-machine promise.
+BLAS library, CPU kernel and thread count: ``BatchEvaluator`` runs BLAS on one thread);
+it is not a cross-machine promise.
 """
 from __future__ import annotations
 

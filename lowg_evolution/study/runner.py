@@ -74,10 +74,12 @@ def recorded_rates(out: Path, specs: list[RunSpec]) -> dict:
     return {key: s / w for key, (s, w) in totals.items() if w > 0}
 
 
-def probe_rates(pairs, threads: int | None) -> dict:
-    """Budget steps per second by (task, arch), timed on a small batch of the initial
-    population (``PROBE_ROWS`` rows of ``PROBE_STEPS`` steps, warm: after one untimed
-    evaluation). Random controllers end episodes early, so evolved ones run slower."""
+def probe_rates(shapes: dict, threads: int | None) -> dict:
+    """Budget steps per second by (task, arch), timed on one batch of the shape its runs
+    evaluate (``shapes``: (task, arch) -> (individuals, episodes)) for ``PROBE_STEPS``
+    steps, warm (after one untimed evaluation). The shape matters: a step of the batch
+    costs about the same for 2 episodes as for 8 (the controllers' weights are read once
+    per individual). Random controllers end episodes early, so evolved ones run slower."""
     import numpy as np
 
     from lowg_evolution.evaluation import BatchEvaluator
@@ -85,19 +87,19 @@ def probe_rates(pairs, threads: int | None) -> dict:
     from lowg_snn_controller import make_policy
 
     rates = {}
-    for task_name, arch in pairs:
+    for (task_name, arch), (individuals, episodes) in shapes.items():
         task = make_task(task_name)
         policy = make_policy(arch, task.obs_dim, task.act_dim, {})
-        genomes = policy.init_genomes(np.random.default_rng(0), PROBE_ROWS // 4)
+        genomes = policy.init_genomes(np.random.default_rng(0), individuals)
         evaluator = BatchEvaluator(task_name, policy, threads=threads, steps=PROBE_STEPS)
         try:
-            evaluator.evaluate(genomes, [1, 2, 3, 4])
+            evaluator.evaluate(genomes, np.arange(episodes) + 1)
             start = time.perf_counter()
-            evaluator.evaluate(genomes, [5, 6, 7, 8])
+            evaluator.evaluate(genomes, np.arange(episodes) + 1 + episodes)
             wall = time.perf_counter() - start
         finally:
             evaluator.close()
-        rates[task_name, arch] = PROBE_ROWS * PROBE_STEPS / max(wall, 1e-6)
+        rates[task_name, arch] = individuals * episodes * PROBE_STEPS / max(wall, 1e-6)
     return rates
 
 
@@ -212,7 +214,11 @@ def _estimate_and_run(out: Path, specs: list[RunSpec], pending: list[RunSpec], j
     missing = sorted({(s.task, s.arch) for s in pending} - set(rates))
     source = 'the records of the runs so far'
     if missing:
-        rates.update(probe_rates(missing, per_job))
+        shapes = {}
+        for spec in pending:  # the batch of a generation of the first pending run of each
+            shapes.setdefault((spec.task, spec.arch), (spec.new_per_generation(),
+                                                       spec.config['episodes']))
+        rates.update(probe_rates({key: shapes[key] for key in missing}, per_job))
         source = (f'a {PROBE_STEPS}-step probe of {len(missing)} task/arch pair(s)'
                   + (' and the records so far' if len(missing) < len(rates) else ''))
     seconds = sum(remaining_seconds(out, s, rates) + RUN_OVERHEAD_S

@@ -73,6 +73,14 @@ class RunSpec:
         """The run's name without its seed: runs of one configuration share it."""
         return self.name.rsplit('-s', 1)[0]
 
+    def new_per_generation(self) -> int:
+        """Individuals evaluated anew each generation: GA all but its elites, the others
+        their whole population (NES, CMA-ES: their samples)."""
+        c = self.config
+        if self.algo == 'ga':
+            return max(1, c['population'] - int(c['hyper'].get('elites', 1)))
+        return c['population']
+
     def budget_steps(self, generations: int | None = None, final: bool = True) -> int:
         """Upper bound of the env steps (episodes x step cap) of the run's first
         ``generations`` (default: all) and, with ``final``, its final test: the unit of the
@@ -82,9 +90,7 @@ class RunSpec:
         c = self.config
         generations = c['generations'] if generations is None else generations
         population = c['population']
-        new = population - int(c['hyper'].get('elites', 1)) if self.algo == 'ga' \
-            else population
-        per_generation = new * c['episodes']
+        per_generation = self.new_per_generation() * c['episodes']
         if self.algo in ('nes', 'cmaes'):
             per_generation += c['retest_episodes']
         retests = (generations // c['epoch']) * population * c['retest_episodes'] \

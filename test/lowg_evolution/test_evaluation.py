@@ -33,3 +33,31 @@ def test_pipelined_evaluation_stops_when_every_episode_has_ended():
     assert results[0].lengths.max() < 300  # all fell: the loop ended early
     np.testing.assert_array_equal(results[1].lengths, results[0].lengths)
     np.testing.assert_array_equal(results[1].returns, results[0].returns)
+
+
+def test_blas_runs_on_one_thread_while_evaluating_and_is_restored_after():
+    """OpenBLAS' spinning threads fight the physics threads for the cores (13x slower for
+    two MLP runs side by side on 2 cores): an evaluation computes the controllers with one
+    BLAS thread, and leaves the process' setting as it found it."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    def blas_threads():
+        return {i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'}
+
+    seen = []
+
+    class Recording(type(make_policy('mlp', 1, 1))):
+        def step(self, *args, **kwargs):
+            seen.append(blas_threads())
+            return super().step(*args, **kwargs)
+
+    base = make_policy('mlp', 35, 13)
+    policy = Recording(base.arch, base.obs_dim, base.act_dim, base.config)
+    with threadpool_limits(limits=2, user_api='blas'):
+        before = blas_threads()
+        if before != {2}:
+            pytest.skip(f'this BLAS cannot run 2 threads here: {before}')
+        BatchEvaluator('moon', policy, threads=2, steps=5).evaluate(
+            policy.init_genomes(np.random.default_rng(0), 2), [1])
+        assert blas_threads() == {2}
+    assert seen and all(threads == {1} for threads in seen)
