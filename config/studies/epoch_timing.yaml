@@ -11,7 +11,8 @@
 #   quick  - one scaled epoch: 10 generations of 16 individuals x 2 episodes and the
 #            re-test on 4; the time per generation and per env step compare the
 #            architectures and algorithms the way Table 16 does, at a scale that runs in
-#            about 5 minutes. The final test is shortened to 10 episodes (not timed).
+#            2.5 minutes here (measured 2026-12-16). The final test is shortened to 10
+#            episodes (not timed).
 #   smoke  - a minute, for tests: an epoch of 2 generations of 12 on 50-step episodes.
 study: epoch_timing
 title: One epoch per architecture and algorithm (thesis Appendix C, Table 16)

@@ -20,8 +20,10 @@
 #   quick  - a sub-grid around the thesis' choices (GA 18, NES 12, DE 24 points: each axis
 #            keeps the chosen value and its neighbours), population 16 (NES samples 16),
 #            2 episodes, 15 generations of 200-step episodes, final test on 20 episodes:
-#            enough to rank the points, not to reproduce Figs 32-34. Not measured in full
-#            on this machine (estimated 30-40 minutes, less with --jobs 2).
+#            enough to rank the DE and NES points, not to reproduce Figs 32-34. Measured:
+#            20.8 minutes with --jobs 2 on the 2-core machine (2026-12-16). At this scale
+#            no GA offspring beat the best random individual, so the GA points tie
+#            (docs/results/grid_search-quick).
 #   smoke  - a minute or two, for tests: two GA points, one NES, one DE, 2 generations of
 #            12 on 50-step episodes (an Ant run costs about 20 s to start: its envs).
 study: grid_search
