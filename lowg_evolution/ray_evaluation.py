@@ -122,6 +122,14 @@ def check_reachable(target: tuple[str, int], found_in: str | None = None) -> Non
                               '--head` or check the address') from None
 
 
+def preflight(address: str) -> None:
+    """Refuse, before any work is written, what cannot be joined: a malformed address, an
+    ``auto`` that finds no cluster, an unreachable head (RayClusterError, one line)."""
+    target, _, found_in = resolve_address(address)
+    if isinstance(target, tuple):
+        check_reachable(target, found_in)
+
+
 def is_loopback(host: str) -> bool:
     if host == 'localhost':
         return True
@@ -502,9 +510,7 @@ def ray_evaluator_factory(address: str, *, progress=None):
     all). The evaluator owns its session and shuts it down on close. A malformed address,
     an ``auto`` that finds no cluster and an unreachable head are refused at once, before
     a run directory is touched."""
-    target, _, found_in = resolve_address(address)
-    if isinstance(target, tuple):
-        check_reachable(target, found_in)
+    preflight(address)
 
     def factory(task, policy, cfg):
         return make_ray_evaluator(address, task, policy, threads=cfg.threads, steps=cfg.steps,

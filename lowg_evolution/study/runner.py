@@ -168,11 +168,9 @@ def run_study(study: Study, preset: str, out: Path, *, jobs: int = 1,
     if threads is not None and threads < 1:
         raise StudyError(f'--threads must be >= 1, got {threads}')
     if ray is not None:
-        from lowg_evolution.ray_evaluation import check_reachable, resolve_address
+        from lowg_evolution.ray_evaluation import preflight
 
-        target, _, found_in = resolve_address(ray)  # refused before anything is written:
-        if isinstance(target, tuple):  # a malformed address, no cluster, an unreachable one
-            check_reachable(target, found_in)
+        preflight(ray)  # a malformed address, no cluster, an unreachable one: before any write
     total_threads = threads or os.cpu_count() or 1
     per_job = max(1, total_threads // jobs)
     out = Path(out)
