@@ -32,7 +32,6 @@ from lowg_evolution.study.spec import RunSpec, Study, StudyError
 from lowg_evolution.study.worker import run_here
 
 PROBE_STEPS = 100      # episode length of the throughput probe
-PROBE_ROWS = 64        # individuals x episodes of the probe's batch
 RUN_OVERHEAD_S = 4.0   # a worker's start (interpreter, imports, envs), measured on 2 cores
 RAY_TASK_RETRIES = 3   # how often a run's Ray task may lose its process or node
 
@@ -209,14 +208,15 @@ def _estimate_and_run(out: Path, specs: list[RunSpec], pending: list[RunSpec], j
                       per_job: int, progress: bool, start=None) -> int:
     """Print the estimated time, then run ``pending`` (``start``: how a run starts)."""
     rates = recorded_rates(out, specs)
-    missing = sorted({(s.task, s.arch) for s in pending} - set(rates))
+    shapes = {}  # unrecorded (task, arch) -> the generation batch of its first pending run
+    for spec in pending:
+        if (spec.task, spec.arch) not in rates:
+            shapes.setdefault((spec.task, spec.arch),
+                              (spec.new_per_generation(), spec.config['episodes']))
+    missing = sorted(shapes)
     source = 'the records of the runs so far'
     if missing:
-        shapes = {}
-        for spec in pending:  # the batch of a generation of the first pending run of each
-            shapes.setdefault((spec.task, spec.arch), (spec.new_per_generation(),
-                                                       spec.config['episodes']))
-        rates.update(probe_rates({key: shapes[key] for key in missing}, per_job))
+        rates.update(probe_rates(shapes, per_job))
         source = (f'a {PROBE_STEPS}-step probe of {len(missing)} task/arch pair(s)'
                   + (' and the records so far' if len(missing) < len(rates) else ''))
     seconds = sum(remaining_seconds(out, s, rates) + RUN_OVERHEAD_S
