@@ -1,6 +1,5 @@
 """RayEvaluator on a private loopback Ray instance: the local evaluator's bits on the Moon
 and on Ant, every socket of the Ray processes on loopback, slicing, refusals (issue 14)."""
-import ipaddress
 import os
 import socket
 import subprocess
@@ -28,6 +27,7 @@ os.environ.update(QUIET_ENV)  # before Ray is imported anywhere in this process
 os.environ.update(LOOPBACK_ENV)
 pytest.importorskip('ray')
 import psutil  # noqa: E402 - Ray's own copy, on the path once ray is imported
+from ray_sockets import bound, outside_loopback  # noqa: E402 - after ray
 
 STEPS = 60
 FIELDS = ('returns', 'lengths', 'failures')
@@ -87,21 +87,6 @@ def test_an_error_of_the_remote_evaluator_reaches_the_caller_as_itself(session):
         evaluator.close()
 
 
-def _listening(process):
-    try:
-        return [c for c in process.net_connections('inet') if c.status == psutil.CONN_LISTEN
-                or c.type == socket.SOCK_DGRAM]
-    except psutil.Error:
-        return []
-
-
-def _loopback(ip: str) -> bool:
-    address = ipaddress.ip_address(ip.split('%')[0])
-    if isinstance(address, ipaddress.IPv6Address) and address.ipv4_mapped is not None:
-        address = address.ipv4_mapped
-    return address.is_loopback
-
-
 def test_a_local_ray_instance_listens_on_loopback_only(session):
     policy = policy_for('moon')
     evaluator = RayEvaluator('moon', policy, session, steps=STEPS, workers=1)
@@ -110,11 +95,10 @@ def test_a_local_ray_instance_listens_on_loopback_only(session):
         me = psutil.Process()
         processes = [me] + me.children(recursive=True)
         names = {p.pid: p.name() for p in processes}
-        sockets = [(names[p.pid], c.laddr) for p in processes for c in _listening(p)]
+        sockets = [(names[p.pid], c.laddr.ip) for p in processes for c in bound(p)]
         assert {'gcs_server', 'raylet'} <= set(names.values())
         assert any(name == 'gcs_server' for name, _ in sockets)  # the check saw real sockets
-        outside = [(name, addr) for name, addr in sockets if not _loopback(addr.ip)]
-        assert outside == []
+        assert outside_loopback(sockets) == []
         assert all(n['NodeManagerAddress'] == '127.0.0.1' for n in session.ray.nodes())
     finally:
         evaluator.close()

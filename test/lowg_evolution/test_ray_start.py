@@ -24,6 +24,7 @@ os.environ.update(QUIET_ENV)  # this process' own Ray (none here) would bind loo
 os.environ.update(LOOPBACK_ENV)
 pytest.importorskip('ray')
 import psutil  # noqa: E402 - Ray's own copy, on the path once ray is imported
+from ray_sockets import bound, outside_loopback  # noqa: E402 - after ray
 
 RUN = ['--task', 'moon', '--arch', 'snn', '--algo', 'de', '--population', '12',
        '--generations', '2', '--episodes', '2', '--epoch', '2', '--steps', '60',
@@ -68,16 +69,18 @@ def head():
     temp = tempfile.mkdtemp(prefix='lowg_ray', dir='/tmp')
     env = {k: v for k, v in os.environ.items() if k not in ('RAY_ADDRESS', *LOOPBACK_ENV)}
     env.update(RAY_TMPDIR=temp, **QUIET_ENV)
-    process = subprocess.Popen(
-        [str(RAY), 'start', '--head', '--block', '--port', str(free_port()),
-         '--node-ip-address', '127.0.0.1', '--include-dashboard', 'false', '--num-cpus', '2',
-         '--disable-usage-stats'],
-        env={**env, **LOOPBACK_ENV}, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    log = Path(temp) / 'ray_start.log'  # a file, not a pipe nobody reads while it blocks
+    with open(log, 'wb') as stream:
+        process = subprocess.Popen(
+            [str(RAY), 'start', '--head', '--block', '--port', str(free_port()),
+             '--node-ip-address', '127.0.0.1', '--include-dashboard', 'false', '--num-cpus',
+             '2', '--disable-usage-stats'],
+            env={**env, **LOOPBACK_ENV}, stdout=stream, stderr=subprocess.STDOUT)
     try:
         address_file = Path(temp) / 'ray' / 'ray_current_cluster'
         deadline = time.monotonic() + 120
         while not address_file.exists() and time.monotonic() < deadline:
-            assert process.poll() is None, process.stderr.read().decode()
+            assert process.poll() is None, log.read_text(errors='replace')
             time.sleep(0.2)
         assert address_file.exists(), 'ray start wrote no ray_current_cluster in 120 s'
         yield env, process
@@ -111,14 +114,11 @@ def test_the_started_cluster_listens_on_loopback_only(head):
     sockets = []
     for member in tree:
         try:
-            sockets += [(member.name(), c.laddr.ip) for c in member.net_connections('inet')
-                        if c.status == psutil.CONN_LISTEN]
-        except (psutil.NoSuchProcess, psutil.AccessDenied):
+            sockets += [(member.name(), c.laddr.ip) for c in bound(member)]
+        except psutil.NoSuchProcess:
             pass
     assert any(name == 'gcs_server' for name, _ in sockets)
-    outside = [(name, ip) for name, ip in sockets
-               if ip not in ('127.0.0.1', '::ffff:127.0.0.1', '::1')]
-    assert outside == []
+    assert outside_loopback(sockets) == []
 
 
 def test_a_stale_or_missing_cluster_is_one_line(tmp_path):
@@ -140,6 +140,7 @@ def test_a_stale_or_missing_cluster_is_one_line(tmp_path):
 
 IMPORTED_FIRST = """
 import json
+import socket
 
 import ray  # before lowg_evolution sets its loopback setting, as a notebook might
 import numpy as np
@@ -158,7 +159,7 @@ listening = set()
 for process in [me] + me.children(recursive=True):
     try:
         listening |= {(process.name(), c.laddr.ip) for c in process.net_connections('inet')
-                      if c.status == psutil.CONN_LISTEN}
+                      if c.status == psutil.CONN_LISTEN or c.type == socket.SOCK_DGRAM}
     except (psutil.NoSuchProcess, psutil.AccessDenied):
         pass
 print(json.dumps(sorted(listening)))
@@ -173,5 +174,4 @@ def test_a_process_that_imported_ray_first_still_listens_on_loopback_only():
     assert result.returncode == 0, result.stderr
     listening = json.loads(result.stdout.strip().splitlines()[-1])
     assert any(name == 'gcs_server' for name, _ in listening)
-    assert [(n, ip) for n, ip in listening
-            if ip not in ('127.0.0.1', '::ffff:127.0.0.1', '::1')] == []
+    assert outside_loopback(listening) == []
