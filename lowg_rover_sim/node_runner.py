@@ -14,7 +14,10 @@ gymnasium nor rclpy (rclpy is imported when a node runs).
   a clean stop exits 0 however many signals arrive.
 - Teardown: destroying the node and shutting rclpy down may take at most
   ``TEARDOWN_GRACE_S`` seconds; a teardown that hangs (seen, rarely, with several nodes
-  stopping at once) ends the process with exit 0 and a note on stderr.
+  stopping at once) ends the process with exit 0 and a note on stderr. That watchdog is a
+  Python thread: should the teardown hang inside a C call that holds the GIL, a second,
+  ``faulthandler``'s C thread, writes every thread's stack to stderr
+  ``TEARDOWN_BACKSTOP_S`` later and ends the process with exit 1.
 - Supervisor: when the environment names the process that started this node
   (``LOWG_SUPERVISOR_PID``, set by :class:`lowg_evolution.graph_supervisor.Graph`), the
   node ends when that process ends, however it ends (SIGKILL included), so that no
@@ -26,6 +29,7 @@ gymnasium nor rclpy (rclpy is imported when a node runs).
   all, if it is not the parent) and stops the node as a SIGTERM would. A supervisor that
   is already gone when the node starts ends it at once (exit 0, a note on stderr).
 """
+import faulthandler
 import os
 import signal
 import sys
@@ -33,6 +37,8 @@ import threading
 
 #: seconds the node's teardown (destroying the node, shutting rclpy down) may take
 TEARDOWN_GRACE_S = 5.0
+#: seconds after that before the GIL-free backstop (faulthandler) ends a stuck teardown
+TEARDOWN_BACKSTOP_S = 5.0
 #: the environment variables through which a supervisor names itself to its nodes
 SUPERVISOR_PID_ENV = 'LOWG_SUPERVISOR_PID'
 SUPERVISOR_PDEATHSIG_ENV = 'LOWG_SUPERVISOR_PDEATHSIG'
@@ -177,12 +183,15 @@ def _teardown(node) -> None:
     watchdog = threading.Timer(TEARDOWN_GRACE_S, _end_stuck_teardown)
     watchdog.daemon = True
     watchdog.start()
+    faulthandler.dump_traceback_later(TEARDOWN_GRACE_S + TEARDOWN_BACKSTOP_S, exit=True,
+                                      file=sys.stderr)
     try:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
     finally:
         watchdog.cancel()
+        faulthandler.cancel_dump_traceback_later()
 
 
 def _end_stuck_teardown() -> None:
