@@ -31,6 +31,10 @@ bit for bit, as an uninterrupted run (every random draw comes from the run seed)
 first rewrites from the checkpoint any of ``best.npz``, ``history.csv``,
 ``population_fitness.npz`` and ``config.yaml`` that is missing or damaged.
 
+``provenance.json`` (:mod:`lowg_evolution.provenance`) records after ``config.yaml`` what
+produced the run: commit, uncommitted changes, Python and package versions, machine; a
+resume appends its session to those already there.
+
 A directory that holds files and no run of this tool's is never touched without
 ``force``.
 """
@@ -42,7 +46,7 @@ import zipfile
 
 import numpy as np
 
-from lowg_evolution import optimizers
+from lowg_evolution import optimizers, provenance
 from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
 from lowg_evolution.plots import plot_fitness
 from lowg_evolution.run_config import RunConfig
@@ -65,7 +69,7 @@ CHECKPOINT_VERSION = 1
 PURPOSE_EVALUATION, PURPOSE_RETEST, PURPOSE_FINAL = 0, 1, 2
 # What a run writes in its directory (config.yaml apart).
 RUN_FILES = ('checkpoint.npz', 'best.npz', 'history.csv', 'population_fitness.npz',
-             'final.json', 'fitness.png')
+             'final.json', 'fitness.png', 'provenance.json')
 CHECKPOINT_KEYS = ('version', 'config', 'generation', 'epoch_best', 'evaluations',
                    'env_steps', 'stopped_early',
                    *(f'history/{k}' for k in HISTORY_COLUMNS))
@@ -201,7 +205,7 @@ class Evolution:
             if self.checkpoint_path.is_file():
                 self.resume_from = self._load_checkpoint()
                 return
-            if present == ['config.yaml']:
+            if 'config.yaml' in present and set(present) <= {'config.yaml', 'provenance.json'}:
                 return  # stopped before its first checkpoint: nothing done, start it again
             if not present:
                 raise RunDirError(f'nothing to resume: {self.out_dir} holds no run')
@@ -351,6 +355,7 @@ class Evolution:
             if start > 0:  # a checkpoint of generation 0 has nothing to rebuild
                 self.repaired = self._restore_files(rows, fitness_rows)
         write_config(self.out_dir / 'config.yaml', cfg.to_dict())
+        self._write_provenance()
         if self.resume_from is None:  # generation 0's state: a Ctrl-C from here resumes
             self._write_checkpoint(optimizer, 0, rows, epoch_best, evaluations, env_steps,
                                    stopped, fitness_rows)
@@ -437,6 +442,21 @@ class Evolution:
         finally:
             evaluator.close()
         return RunResult(self.out_dir, len(rows), float(best_fitness), final, stopped)
+
+    def _write_provenance(self) -> None:
+        """provenance.json: this session (lowg_evolution.provenance.collect) appended to
+        the sessions already there when resuming, the only one otherwise."""
+        path = self.out_dir / 'provenance.json'
+        sessions, unrecorded = [], False
+        if self.resume_from is not None:
+            try:
+                sessions = provenance.sessions_of(
+                    json.loads(path.read_text(encoding='utf-8'))) or []
+            except (OSError, ValueError):
+                sessions = []
+            unrecorded = not sessions  # resumed a run whose earlier sessions left none
+        write_json(path, provenance.record([*sessions, provenance.collect()],
+                                           unrecorded=unrecorded))
 
     def _save_best(self, genome: np.ndarray, fitness: float) -> None:
         path = self.out_dir / 'best.npz'

@@ -5,12 +5,15 @@
         --ray HEAD:6379 --jobs 8 --threads 8   # 8 runs at a time on a Ray cluster
     lowg-study status studies/lowg
     lowg-study report studies/lowg        # studies/lowg/report.md, results.csv, *.png
+    lowg-study verify docs/results/low_gravity-quick --run moon-snn-de-s0  # bit for bit
 
 A study (``config/studies/*.yaml``, :mod:`lowg_evolution.study.spec`) is many lowg-evolve
 runs; ``run`` evolves them under ``DIR/runs/<name>`` (crash-safe: the same command after
 any interruption skips the finished runs and resumes the interrupted one), ``status``
 says what is done, running and pending with the time left, ``report`` writes the thesis'
-tables, Welch's t-tests and figures from the runs' own files.
+tables, Welch's t-tests and figures from the runs' own files (and runs.json, what produced
+each run), ``verify`` regenerates runs of a report and compares them with its results.csv,
+bit for bit (:mod:`lowg_evolution.study.verify`; exit 0 only when all match).
 """
 import argparse
 from pathlib import Path
@@ -43,6 +46,24 @@ def build_parser() -> argparse.ArgumentParser:
     status.add_argument('out', type=Path, help='study directory')
     report = sub.add_parser('report', help='write DIR/report.md, results.csv and figures')
     report.add_argument('out', type=Path, help='study directory')
+    verify = sub.add_parser('verify', help='regenerate runs of a report and compare them '
+                            'with its results.csv, bit for bit (exit 0: all match)')
+    verify.add_argument('report', type=Path,
+                        help='study or report directory holding runs.json and results.csv')
+    which = verify.add_mutually_exclusive_group(required=True)
+    which.add_argument('--run', action='append', metavar='NAME',
+                       help='a run to verify (repeatable)')
+    which.add_argument('--sample', type=int, metavar='K',
+                       help='verify K finished runs drawn at random (see --seed)')
+    which.add_argument('--all', action='store_true', help='verify every finished run')
+    verify.add_argument('--seed', type=int, default=0, help='seed of --sample (default 0)')
+    verify.add_argument('--threads', type=int,
+                        help='physics threads (default: all cores; results do not depend '
+                        'on it)')
+    verify.add_argument('--keep', type=Path, metavar='DIR',
+                        help='regenerate the runs under DIR and keep them (default: a '
+                        'temporary directory)')
+    verify.add_argument('--no-progress', action='store_true', help='no progress bars')
     return p
 
 
@@ -80,6 +101,12 @@ def main(argv=None) -> int:
                          progress=not args.no_progress, command=command, ray=args.ray)
     if args.command == 'status':
         return print_status(args.out)
+    if args.command == 'verify':
+        from lowg_evolution.study.verify import verify
+
+        return verify(args.report, names=args.run, sample=args.sample, seed=args.seed,
+                      every=args.all, threads=args.threads, keep=args.keep,
+                      progress=False if args.no_progress else None)
     from lowg_evolution.study.report import write_report
 
     path = write_report(args.out)

@@ -2,8 +2,8 @@
 
 ``DIR/study.json`` (the manifest ``lowg-study run`` writes: the study, the preset, every
 run's name, labels and settings), ``DIR/runs/<name>/`` (config.yaml, history.csv,
-final.json, population_fitness.npz, checkpoint.npz) and ``DIR/failures.json`` (the error
-of each run that failed last time).
+final.json, population_fitness.npz, checkpoint.npz, provenance.json) and
+``DIR/failures.json`` (the error of each run that failed last time).
 """
 import csv
 import fcntl
@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from lowg_evolution.provenance import sessions_of
 from lowg_evolution.run_files import write_json
 from lowg_evolution.study.worker import LOCK_NAME
 
@@ -68,6 +69,18 @@ def final_result(directory: Path) -> dict | None:
             return json.load(stream)
     except (OSError, ValueError):
         return None
+
+
+def provenance(directory: Path) -> dict | None:
+    """The run's provenance.json (:mod:`lowg_evolution.provenance`), or None when it is
+    absent (a run made before provenance existed) or not a provenance record."""
+    path = Path(directory) / 'provenance.json'
+    try:
+        with open(path, encoding='utf-8') as stream:
+            data = json.load(stream)
+    except (OSError, ValueError):
+        return None
+    return data if sessions_of(data) is not None else None
 
 
 def is_done(directory: Path, config: dict) -> bool:

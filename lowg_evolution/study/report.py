@@ -12,8 +12,16 @@ statistic, ``± the std across seeds``; the tests are run twice: on the pooled f
 episodes (the thesis' test, n = seeds x episodes) and across seeds (one value per seed, the
 mean of its final test), which also counts how much a configuration varies from run to run.
 
-results.csv holds only what the runs compute (no wall times): an interrupted and resumed
+results.csv holds only what the runs compute (no wall times) and, in ``commit`` and
+``dirty``, the source each run came from (its provenance.json): an interrupted and resumed
 study writes the same file, byte for byte, as an uninterrupted one.
+
+Provenance: the report's "Provenance" section counts the runs per (commit, dirty,
+environment), and a WARNING line under the title says when the finished runs came from
+more than one commit or environment, from a tree with uncommitted changes, or have no
+provenance.json (made before it existed). ``runs.json`` holds per run its name, labels,
+state, config.yaml, provenance.json, best fitness per generation and final-test returns:
+what ``lowg-study verify`` (:mod:`lowg_evolution.study.verify`) regenerates and compares.
 """
 import csv
 from datetime import datetime, timezone
@@ -27,14 +35,20 @@ import shlex
 import subprocess
 
 import numpy as np
+import yaml
 
-from lowg_evolution.run_files import atomic_write_text
+from lowg_evolution import provenance as provenance_info
+from lowg_evolution.run_files import atomic_write_text, write_json
 from lowg_evolution.study import figures, records, stats
 from lowg_evolution.study.runner import spec_from_manifest
 
 RESULT_COLUMNS = ('run', 'task', 'arch', 'algo', 'seed', 'grid', 'state', 'generations',
                   'final_episodes', 'median', 'mean', 'std', 'failures', 'best_fitness',
-                  'error')
+                  'error', 'commit', 'dirty')
+# The columns of results.csv that are not computed by the run itself (verify skips them).
+NOT_FROM_THE_RUN = ('error', 'commit', 'dirty')
+RUNS_JSON = 'runs.json'
+RUNS_JSON_VERSION = 1
 TIMING_COLUMNS = ('run', 'generations', 'wall_s', 's_per_generation', 'env_steps',
                   'env_steps_per_s', 'epoch', 's_per_epoch')
 COMPARABILITY = (
@@ -58,6 +72,27 @@ class Run:
         self.state = 'done' if self.done else ('failed' if self.error else 'pending')
         self.returns = np.asarray(self.final['returns'], dtype=np.float64) \
             if self.done and self.final and 'returns' in self.final else None
+        self.provenance = records.provenance(self.directory)
+
+    @property
+    def config_file(self) -> dict | None:
+        """The run's config.yaml as it is (threads included), None when unreadable."""
+        try:
+            with open(self.directory / 'config.yaml', encoding='utf-8') as stream:
+                data = yaml.safe_load(stream)
+        except (OSError, UnicodeDecodeError, yaml.YAMLError):
+            return None
+        return data if isinstance(data, dict) else None
+
+    @property
+    def environment(self) -> str:
+        """The Python and package versions of the run's sessions, one line ('mixed: ...'
+        when its sessions differ, '' without provenance)."""
+        if self.provenance is None:
+            return ''
+        texts = list(dict.fromkeys(_environment_text(s)
+                                   for s in self.provenance['sessions']))
+        return texts[0] if len(texts) == 1 else 'mixed: ' + ' | '.join(texts)
 
     @property
     def labels(self) -> dict:
@@ -115,6 +150,12 @@ def _cell(runs: list, statistic: str, thesis=None) -> str:
     if thesis is not None:
         text += f' (thesis {thesis})'
     return text
+
+
+def _environment_text(session: dict) -> str:
+    env = provenance_info.environment(session)
+    return f'Python {env["python"]}; ' + ', '.join(f'{k} {v}'
+                                                   for k, v in env['packages'].items())
 
 
 def _grid_text(spec) -> str:
@@ -176,6 +217,9 @@ class Report:
         out = shlex.quote(str(self.out))
         done = sum(r.done for r in self.runs)
         self._md(f'# Study `{m["study"]}`, preset `{m["preset"]}`', '')
+        warning = self.provenance_warning()
+        if warning:
+            self._md(f'**WARNING: {warning}**', '')
         if self.definition.get('title'):
             self._md(str(self.definition['title']), '')
         self._md('Regenerate (runs that are done are kept; the report is rebuilt from them):',
@@ -510,6 +554,87 @@ class Report:
             self._md(f'![time per generation]({figure})', '')
         return rows
 
+    def provenance_problems(self) -> list[str]:
+        """Why the finished runs do not come from one clean commit and environment."""
+        done = [r for r in self.runs if r.done]
+        known = [r for r in done if r.provenance is not None]
+        problems = []
+        missing = len(done) - len(known)
+        if missing:
+            problems.append(f'{missing} of {len(done)} finished run(s) have no provenance.json '
+                            '(made before provenance was recorded: what produced them is '
+                            'unknown)')
+        dirty = sum(r.provenance['dirty'] is not False for r in known)
+        if dirty:
+            problems.append(f'{dirty} run(s) came from a tree with uncommitted changes '
+                            '(or not from a git checkout)')
+        commits = {c for r in known for c in str(r.provenance['commit']).split('+')}
+        if len(commits) > 1:
+            problems.append(f'the runs come from {len(commits)} commits')
+        environments = {r.environment for r in known}
+        if len(environments) > 1 or any(e.startswith('mixed') for e in environments):
+            problems.append(f'the runs come from {len(environments)} environments '
+                            '(Python and package versions)')
+        return problems
+
+    def provenance_warning(self) -> str:
+        problems = self.provenance_problems()
+        if not problems:
+            return ''
+        return ('these results may not regenerate from one commit: ' + '; '.join(problems)
+                + '. A committed report must come from one clean commit (see Provenance).')
+
+    def provenance_section(self) -> None:
+        """The commits, dirty flags and environments of the runs, with run counts."""
+        self._md('## Provenance', '', 'What produced each run (its provenance.json: commit, '
+                 'uncommitted changes, Python and package versions, machine). `lowg-study '
+                 'verify` regenerates runs from runs.json and compares them with '
+                 'results.csv, bit for bit.', '')
+        started = [r for r in self.runs if r.done or r.provenance is not None]
+        environments = list(dict.fromkeys(r.environment for r in started if r.provenance))
+        combinations = {}
+        for run in started:
+            if run.provenance is None:
+                key = ('none (no provenance.json)', 'unknown', '')
+            else:
+                p = run.provenance
+                dirty = {True: 'yes', False: 'no'}.get(p['dirty'], 'unknown')
+                others = [t for t in p['problems'] if 'uncommitted' not in t]
+                if others:  # resumed at another commit or environment, say
+                    dirty += ' (' + ', '.join(others) + ')'
+                key = (f'`{p["commit"]}`', dirty,
+                       f'E{environments.index(run.environment) + 1}')
+            combinations.setdefault(key, []).append(run)
+        self._table(['commit', 'uncommitted changes', 'environment', 'runs'],
+                    [[*key, str(len(runs))] for key, runs in combinations.items()])
+        for i, text in enumerate(environments):
+            self._md(f'- E{i + 1}: {text}')
+        machines = {}
+        for run in started:
+            for session in (run.provenance or {}).get('sessions', []):
+                m = session.get('machine') or {}
+                name = f'{m.get("hostname")} ({m.get("processor")}, {m.get("cpus")} CPUs)'
+                machines.setdefault(name, set()).add(run.spec.name)
+        if machines:
+            self._md('- machines: ' + '; '.join(f'{k}: {len(v)} run(s)'
+                                               for k, v in machines.items()))
+        self._md(f'- this report: {_git_commit()}', '')
+
+    def runs_json(self) -> dict:
+        """runs.json: per run what regenerates it and what it gave (see the module doc)."""
+        tool = provenance_info.git_state()
+        return {'version': RUNS_JSON_VERSION, 'study': self.manifest.get('study'),
+                'preset': self.manifest.get('preset'),
+                'report_commit': tool['commit'], 'report_dirty': tool['dirty'],
+                'runs': [{'name': r.spec.name, 'labels': r.labels,
+                          'point': [list(p) for p in r.spec.point], 'state': r.state,
+                          'config': r.config_file if r.done else None,
+                          'provenance': r.provenance,
+                          'history_best': [h['best'] for h in r.history] if r.done else None,
+                          'final_returns': r.returns.tolist() if r.returns is not None
+                          else None}
+                         for r in self.runs]}
+
     def failures(self) -> None:
         failed = [r for r in self.runs if r.state == 'failed']
         pending = [r for r in self.runs if r.state == 'pending']
@@ -528,24 +653,12 @@ class Report:
         writer = csv.DictWriter(out, fieldnames=RESULT_COLUMNS, lineterminator='\n')
         writer.writeheader()
         for run in self.runs:
-            s = stats.summary(run.returns if run.returns is not None else [])
-            best = (self.final_best(run) if run.done else math.nan)
-            writer.writerow({
-                'run': run.spec.name, 'task': run.spec.task, 'arch': run.spec.arch,
-                'algo': run.spec.algo, 'seed': run.spec.seed, 'grid': _grid_text(run.spec),
-                'state': run.state, 'generations': len(run.history) if run.done else '',
-                'final_episodes': s['n'] if run.done else '',
-                'median': repr(s['median']) if run.done else '',
-                'mean': repr(s['mean']) if run.done else '',
-                'std': repr(s['std']) if run.done else '',
-                'failures': run.final.get('failures', '') if run.done else '',
-                'best_fitness': repr(best) if run.done else '',
-                'error': run.error})
+            writer.writerow(result_row(run))
         return out.getvalue()
 
     @staticmethod
     def final_best(run: Run) -> float:
-        return max((h['best'] for h in run.history), default=math.nan)
+        return final_best(run)
 
     def write(self) -> Path:
         self.header()
@@ -555,7 +668,9 @@ class Report:
         self.initial_populations()
         timing = self.timing()
         self.failures()
+        self.provenance_section()
         atomic_write_text(self.out / 'results.csv', self.results_csv())
+        write_json(self.out / RUNS_JSON, self.runs_json())
         out = io.StringIO()
         writer = csv.DictWriter(out, fieldnames=TIMING_COLUMNS, lineterminator='\n',
                                 extrasaction='ignore')
@@ -563,9 +678,35 @@ class Report:
         writer.writerows(timing)
         atomic_write_text(self.out / 'timing.csv', out.getvalue())
         self._md('Files: results.csv (one row per run: the final test), timing.csv (time per '
-                 'run) and the figures above, beside this report.', '')
+                 'run), runs.json (what regenerates each run: `lowg-study verify`) and the '
+                 'figures above, beside this report.', '')
         atomic_write_text(self.out / 'report.md', '\n'.join(self.lines).rstrip() + '\n')
         return self.out / 'report.md'
+
+
+def final_best(run: Run) -> float:
+    """The best fitness of the run's history (NaN without one)."""
+    return max((h['best'] for h in run.history), default=math.nan)
+
+
+def result_row(run: Run) -> dict:
+    """The run's row of results.csv (strings and ints; floats as their exact repr)."""
+    s = stats.summary(run.returns if run.returns is not None else [])
+    best = final_best(run) if run.done else math.nan
+    p = run.provenance
+    return {
+        'run': run.spec.name, 'task': run.spec.task, 'arch': run.spec.arch,
+        'algo': run.spec.algo, 'seed': run.spec.seed, 'grid': _grid_text(run.spec),
+        'state': run.state, 'generations': len(run.history) if run.done else '',
+        'final_episodes': s['n'] if run.done else '',
+        'median': repr(s['median']) if run.done else '',
+        'mean': repr(s['mean']) if run.done else '',
+        'std': repr(s['std']) if run.done else '',
+        'failures': run.final.get('failures', '') if run.done else '',
+        'best_fitness': repr(best) if run.done else '',
+        'error': run.error,
+        'commit': p['commit'] if p else '',
+        'dirty': {True: 'true', False: 'false'}.get(p['dirty'], '') if p else ''}
 
 
 def write_report(out: Path) -> Path:
