@@ -12,3 +12,32 @@ worlds:
 variants:
   # Appendix B: a lower movement cost on Ceres, to push the rover to walk.
   ceres_low_movement_cost: {world: ceres, energy_weight_scale: 0.1}
+# Fitness regimes (thesis 4.5, 3.2, Appendix B): named landscapes a run is evolved on,
+# selected with `fitness: NAME` in a run config or a study, or `lowg-evolve --fitness NAME`.
+# Each holds overrides of the reward weights (RewardConfig) and of the rover's physics
+# (SimConfig, config/rover.yaml) over the defaults above. A run records the regime and
+# every resolved number in config.yaml, final.json and best.npz. Measure a regime with
+#   python -m lowg_evolution.tools.calibrate --fitness NAME
+# (the random initial populations' fitness per architecture and world, and a zero command).
+fitness:
+  default:
+    description: >-
+      The project's weights: a survival reward of 1 per step and legs with passive
+      stiffness (150 N m/rad) that hold the stance for free, so a zero command scores
+      about 1000 and standing still is a strong local optimum.
+  thesis:
+    description: >-
+      Calibrated to the landscape the thesis describes (4.5.2, Figs 26 and 31; it gives
+      no constants): standing earns nothing (no survival reward) and motion costs ten
+      times the default energy weight, so the random initial populations of every
+      architecture have negative median fitness on Mars, the Moon and Ceres, the spiking
+      networks' the least negative, and only progress scores positive. A zero command
+      scores about 0 (it slides back a few mm): below any rover that advances. Measured
+      medians: docs/fitness.md.
+    reward: {energy_weight_earth: 5.0, survival_reward: 0.0}
+  walk:
+    description: >-
+      A fitness for gaits (thesis 3.2's two-step idea, Appendix B): distance pays (100
+      per metre forward), survival alone does not (no survival reward), motion costs the
+      default energy weight.
+    reward: {forward_weight: 2.0, survival_reward: 0.0}

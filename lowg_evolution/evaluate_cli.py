@@ -9,7 +9,13 @@ directory (the directory of a ``best.npz``; the file's stem for other names) or 
 
 Every argument is checked before any episode runs. A genome runs on the task it was
 evolved on; ``--task`` names another only with ``--transfer`` (a Moon gait on Mars, say),
-and genomes of different tasks are run together only on a ``--task`` given.
+and genomes of different tasks are run together only on a ``--task`` given. Likewise a
+genome runs under the fitness regime, reward weights and rover physics it was evolved
+under (recorded in the genome file; a file from before that record: the default ones),
+unless ``--fitness``/``--reward``/``--rover`` say otherwise (then it says so).
+``--final-test`` runs the episodes of a run's final test (the run's seed as ``--seed``),
+so the returns equal that run's ``final.json``. Each genome's gait metrics
+(:mod:`lowg_rover_sim.gait`) are printed and, per episode, in the JSON.
 """
 import argparse
 from itertools import combinations
@@ -23,7 +29,8 @@ from scipy import stats
 
 from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
 from lowg_rover_sim.cli import cli_errors, ros_args_stripped
-from lowg_rover_sim.tasks import make_task, TASKS
+from lowg_rover_sim.gait import summarise
+from lowg_rover_sim.tasks import make_task, RoverTask, TASKS
 from lowg_snn_controller import load_genome
 
 
@@ -46,8 +53,37 @@ def build_parser() -> argparse.ArgumentParser:
                    help='with --graph: sim + controller pairs sharing the episodes (default 1)')
     p.add_argument('--ray', metavar='local|auto|HOST:PORT',
                    help="evaluate on Ray workers (see lowg-evolve --ray; pip install '.[ray]')")
+    p.add_argument('--fitness', metavar='NAME',
+                   help='test under this fitness regime (default: the one evolved under)')
+    p.add_argument('--reward', metavar='KEY=VALUE', action='append', default=[],
+                   help='test with this reward override (replaces the recorded ones)')
+    p.add_argument('--rover', metavar='KEY=VALUE', action='append', default=[],
+                   help='test with this rover physics override (replaces the recorded ones)')
+    p.add_argument('--final-test', action='store_true',
+                   help="run the episodes of a run's final test with --seed as the run's "
+                   'seed (the returns then equal its final.json)')
     p.add_argument('--json', action='store_true', help='end with one JSON line')
     return p
+
+
+def recorded_definition(record, task: str):
+    """(TaskDefinition, reset_noise_scale) a genome was evolved under, on ``task``; a
+    file without the record: the default definition."""
+    from lowg_rover_sim.task_definition import TaskDefinition
+
+    raw = record.extra.get('task_definition')
+    if raw is None:
+        return TaskDefinition(task), None
+    try:
+        saved = json.loads(str(raw))
+        definition = TaskDefinition(task, str(saved.get('fitness', 'default')),
+                                    dict(saved.get('reward') or {}),
+                                    dict(saved.get('rover') or {}))
+        noise = saved.get('reset_noise_scale')
+        return definition, (None if noise is None else float(noise))
+    except (ValueError, TypeError, AttributeError):
+        raise ValueError('its task_definition record is not the JSON lowg-evolve writes') \
+            from None
 
 
 def default_labels(paths) -> list[str]:
@@ -131,13 +167,47 @@ def _resolve_task(paths, records, task: str | None, transfer: bool) -> str:
     return task
 
 
+def _definitions(paths, records, task: str, override):
+    """Each genome's (definition, reset noise) on ``task``: the override when given, else
+    the recorded one; refuses genomes evolved under different definitions."""
+    from lowg_rover_sim.task_definition import TaskDefinition
+
+    out = []
+    for path, record in zip(paths, records):
+        try:
+            definition, noise = recorded_definition(record, task)
+        except ValueError as error:
+            raise ValueError(f'{path}: {error}') from None
+        if override is not None:
+            if definition.to_dict() != TaskDefinition(task, *override).to_dict():
+                print(f'note: {path} (evolved under {definition}) is tested under '
+                      f'{TaskDefinition(task, *override)}', file=sys.stderr)
+            definition = TaskDefinition(task, *override)
+        out.append((definition, noise))
+    if len({json.dumps(d.to_dict(), sort_keys=True) for d, _ in out}) > 1:
+        listed = ', '.join(f'{p}: {d}' for p, (d, _) in zip(paths, out))
+        raise ValueError(f'the genomes were evolved under different fitness definitions '
+                         f'({listed}); give --fitness (and --reward/--rover) to test them '
+                         'all under one')
+    return out
+
+
 def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, graph=False,
-                     graphs=1, transfer=False, labels=None, ray=None):
-    """Return {path: {label, task, evolved_on, median, mean, std, returns,
-    episode_lengths, failures}}; every genome is checked before the first episode."""
+                     graphs=1, transfer=False, labels=None, ray=None, override=None,
+                     final_test=False):
+    """Return {path: {label, task, evolved_on, definition, median, mean, std, returns,
+    episode_lengths, failures, gait}}; every genome is checked before the first episode.
+
+    ``override``: (fitness, reward, rover) to test under instead of the recorded ones."""
     records = [load_genome(p) for p in paths]
     task = _resolve_task(paths, records, task, transfer)
-    spec = make_task(task)
+    definitions = _definitions(paths, records, task, override)
+    definition = definitions[0][0]
+    if graph and not definition.is_default:
+        raise ValueError(f'--graph runs the default fitness only; these genomes run under '
+                         f'{definition}: evaluate them headless (without --graph)')
+    target = task if definition.is_default else definition
+    spec = make_task(target)
     policies = []
     for path, record in zip(paths, records):
         policy = record.policy()
@@ -147,24 +217,39 @@ def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, grap
                              f'has {spec.obs_dim} and {spec.act_dim}')
         policies.append(policy)
     labels = list(labels) if labels is not None else default_labels(paths)
-    seeds = episode_seeds(seed, 0, episodes, purpose=3)
+    seeds = episode_seeds(seed, 0, episodes, purpose=2 if final_test else 3)
     results = {}
-    for path, record, policy, label in zip(paths, records, policies, labels):
+    for path, record, policy, label, (_, noise) in zip(paths, records, policies, labels,
+                                                        definitions):
         if record.task != task:
             print(f'note: {path} (evolved on {record.task}) is tested on {task}',
                   file=sys.stderr)
         if graph:
             from lowg_evolution.graph_evaluator import GraphEvaluator
-            evaluator = GraphEvaluator(task, policy, steps=steps, graphs=graphs)
+            evaluator = GraphEvaluator(task, policy, reset_noise_scale=noise, steps=steps,
+                                       graphs=graphs)
         elif ray:  # Ray is imported only here
             from lowg_evolution.ray_evaluation import make_ray_evaluator
-            evaluator = make_ray_evaluator(ray, task, policy, threads=threads, steps=steps)
+            evaluator = make_ray_evaluator(ray, target, policy, threads=threads, steps=steps,
+                                           reset_noise_scale=noise)
         else:
-            evaluator = BatchEvaluator(task, policy, threads=threads, steps=steps)
+            evaluator = BatchEvaluator(target, policy, threads=threads, steps=steps,
+                                       reset_noise_scale=noise)
         try:
-            outcome = evaluator.evaluate(record.genome[None], seeds)
+            if isinstance(evaluator, BatchEvaluator):
+                outcome = evaluator.evaluate(record.genome[None], seeds, gait=True)
+            else:
+                outcome = evaluator.evaluate(record.genome[None], seeds)
         finally:
             evaluator.close()
+        gait = outcome.gait[0] if outcome.gait is not None else None
+        if gait is None and isinstance(spec, RoverTask):  # Ray, the graph: the same returns
+            reference = BatchEvaluator(target, policy, threads=threads, steps=steps,
+                                       reset_noise_scale=noise)
+            try:
+                gait = reference.evaluate(record.genome[None], seeds, gait=True).gait[0]
+            finally:
+                reference.close()
         returns = outcome.returns[0]
         results[str(path)] = {'label': label, 'task': task, 'evolved_on': record.task,
                               'episodes': episodes, 'seed': seed,
@@ -172,7 +257,10 @@ def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, grap
                               'mean': float(returns.mean()), 'std': float(returns.std()),
                               'returns': returns.tolist(),
                               'episode_lengths': outcome.lengths[0].tolist(),
-                              'failures': int(outcome.failures[0].sum())}
+                              'failures': int(outcome.failures[0].sum()),
+                              'definition': definitions[0][0].to_dict()}
+        if gait is not None:
+            results[str(path)]['gait'] = {'summary': summarise(gait), 'episodes': gait}
     return results
 
 
@@ -189,17 +277,39 @@ def welch_pvalues(results: dict) -> dict:
     return out
 
 
+def _override(args):
+    if args.fitness is None and not args.reward and not args.rover:
+        return None
+    from lowg_evolution.evolve_cli import key_values
+
+    return (args.fitness or 'default', key_values(args.reward, '--reward'),
+            key_values(args.rover, '--rover'))
+
+
+def gait_line(summary: dict) -> str:
+    """One line of a gait summary: median speed, cost of transport, verdicts."""
+    def median(name, fmt):
+        value = summary.get(name)
+        return 'n/a' if value is None else format(value['median'], fmt)
+    verdicts = ', '.join(f'{k} {v}' for k, v in summary['verdicts'].items() if v)
+    return (f'median {median("speed_mps", ".3f")} m/s ({median("speed_body_lengths_ps", ".3f")}'
+            f' body lengths/s), {median("distance_m", ".2f")} m, cost of transport '
+            f'{median("cost_of_transport", ".2f")}; {verdicts}')
+
+
 @cli_errors
 def main(argv=None) -> int:
     args = build_parser().parse_args(ros_args_stripped(argv))
     check_arguments(args)
     results = evaluate_genomes(args.genome, args.task, args.episodes, args.seed, args.steps,
                                args.threads, args.graph, args.graphs, args.transfer,
-                               args.label, args.ray)
+                               args.label, args.ray, _override(args), args.final_test)
     print(f'{"genome":40s} {"median":>10s} {"mean":>10s} {"std":>9s} {"mean length":>12s}')
     for label, r in results.items():
         print(f'{label[-40:]:40s} {r["median"]:10.2f} {r["mean"]:10.2f} {r["std"]:9.2f} '
               f'{np.mean(r["episode_lengths"]):12.1f}')
+        if 'gait' in r:
+            print(f'{"":40s} gait: {gait_line(r["gait"]["summary"])}')
     summary = {'genomes': results}
     if len(results) > 1:
         pvalues = welch_pvalues(results)

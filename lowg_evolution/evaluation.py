@@ -21,6 +21,8 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from lowg_rover_sim import make_vec
+from lowg_rover_sim.gait import GaitRecorder
+from lowg_rover_sim.tasks import RoverTask
 from lowg_snn_controller.policy import RowController
 
 
@@ -31,6 +33,9 @@ class EpisodeResults:
     returns: np.ndarray   # float64, sum of rewards (finite)
     lengths: np.ndarray   # int, control steps until the episode ended
     failures: np.ndarray  # bool, ended by a non-finite action or unstable physics
+    gait: list | None = None
+    """With ``evaluate(..., gait=True)`` on a rover task: per individual, a list of each
+    episode's gait metrics (:mod:`lowg_rover_sim.gait`); None otherwise."""
 
     @property
     def env_steps(self) -> int:
@@ -81,8 +86,11 @@ class BatchEvaluator:
                                                    autoreset=False)
         return self._envs[n, slot]
 
-    def evaluate(self, genomes: np.ndarray, seeds) -> EpisodeResults:
+    def evaluate(self, genomes: np.ndarray, seeds, *, gait: bool = False) -> EpisodeResults:
         """Run every genome of ``genomes (P, G)`` on the episodes ``seeds (E,)``.
+
+        ``gait``: also record each episode's gait metrics (rover tasks; the returns are
+        the same bits either way).
 
         With two or more individuals the batch is split into two halves of individuals,
         each with its own vector env, and their steps are pipelined: while the physics
@@ -91,14 +99,14 @@ class BatchEvaluator:
         one batch, bit for bit (tested).
         """
         with threadpool_limits(limits=1, user_api='blas'):
-            return self._evaluate(genomes, seeds)
+            return self._evaluate(genomes, seeds, gait)
 
-    def _evaluate(self, genomes, seeds) -> EpisodeResults:
+    def _evaluate(self, genomes, seeds, gait=False) -> EpisodeResults:
         genomes = np.atleast_2d(np.asarray(genomes, dtype=np.float64))
         seeds = np.asarray(seeds, dtype=np.int64).ravel()
         P = genomes.shape[0]
         cuts = [0, P] if P < 2 or not self.pipelined else [0, (P + 1) // 2, P]
-        groups = [_Group(self, genomes[a:b], seeds, slot)
+        groups = [_Group(self, genomes[a:b], seeds, slot, gait)
                   for slot, (a, b) in enumerate(zip(cuts, cuts[1:]))]
         limit = self.steps or groups[0].env.task.max_episode_steps
         if len(groups) == 1:
@@ -125,8 +133,14 @@ class BatchEvaluator:
                     pending = worker.submit(first.env.step, action)
             finally:  # e.g. Ctrl-C: no step may still run when the caller closes the envs
                 wait([pending])
-        return EpisodeResults(*(np.concatenate([getattr(g, k) for g in groups]).reshape(P, -1)
-                                for k in ('returns', 'lengths', 'failures')))
+        results = [np.concatenate([getattr(g, k) for g in groups]).reshape(P, -1)
+                   for k in ('returns', 'lengths', 'failures')]
+        per_episode = None
+        if all(g.gait is not None for g in groups):
+            rows = [episode for g in groups for episode in g.gait.episodes()]
+            E = seeds.size
+            per_episode = [rows[p * E:(p + 1) * E] for p in range(P)]
+        return EpisodeResults(*results, gait=per_episode)
 
     def _worker(self):
         if self._pool is None:
@@ -147,7 +161,7 @@ class _Group:
     per-episode accumulators (rows individual-major)."""
 
     def __init__(self, evaluator: BatchEvaluator, genomes: np.ndarray, seeds: np.ndarray,
-                 slot: int):
+                 slot: int, gait: bool = False):
         policy = evaluator.policy
         P, E = genomes.shape[0], seeds.size
         self.env = env = evaluator._env(P * E, slot)
@@ -160,16 +174,23 @@ class _Group:
         self.returns = np.zeros(P * E)
         self.lengths = np.zeros(P * E, dtype=np.int64)
         self.failures = np.zeros(P * E, dtype=bool)
+        self.gait = GaitRecorder(env.task, env.buffers, P * E) \
+            if gait and isinstance(env.task, RoverTask) else None
+        self.actions = None
 
     def act(self) -> np.ndarray:
         """The controllers' actions for the current observations, (P * E, act_dim)."""
-        return self.controller.act(self.obs)
+        self.actions = self.controller.act(self.obs)
+        return self.actions
 
     def record(self, step_result) -> None:
-        self.obs, reward, _, _, info = step_result
+        self.obs, reward, terminated, truncated, info = step_result
         self.returns += reward
         self.lengths += info['active']
         self.failures |= info['failure']
+        if self.gait is not None:
+            self.gait.step(self.env.buffers, self.actions, info['active'], terminated,
+                           truncated, info['failure'])
 
     @property
     def done(self) -> bool:

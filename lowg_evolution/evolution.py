@@ -62,6 +62,7 @@ from lowg_evolution.run_files import (
     write_json,
     write_population_fitness,
 )
+from lowg_rover_sim.gait import summarise
 from lowg_rover_sim.tasks import make_task
 from lowg_snn_controller import load_genome, make_policy, save_genome
 
@@ -181,7 +182,9 @@ class Evolution:
                  force: bool = False, evaluator_factory=None):
         self.config = config
         self.out_dir = Path(out_dir)
-        task = make_task(config.task)
+        self.task_definition = config.task_definition()
+        self.task_record = config.task_record()
+        task = make_task(self.task_definition)
         self.policy = make_policy(config.arch, task.obs_dim, task.act_dim, config.controller)
         self.evaluator_factory = evaluator_factory or (
             lambda task_name, policy, cfg: BatchEvaluator(
@@ -252,7 +255,10 @@ class Evolution:
             raise RunDirError(f'{path}: its config entry is not a run configuration '
                               f'({error})') from None
         identity = self.config.identity()
-        saved_identity = {k: v for k, v in saved.items() if k not in ('threads', 'generations')}
+        # a checkpoint from before a setting existed holds that setting's default
+        defaults = RunConfig().identity()
+        saved_identity = {k: v for k, v in {**defaults, **saved}.items()
+                          if k not in ('threads', 'generations')}
         if saved_identity != identity:
             diff = sorted(k for k in set(identity) | set(saved_identity)
                           if identity.get(k) != saved_identity.get(k))
@@ -359,7 +365,9 @@ class Evolution:
         if self.resume_from is None:  # generation 0's state: a Ctrl-C from here resumes
             self._write_checkpoint(optimizer, 0, rows, epoch_best, evaluations, env_steps,
                                    stopped, fitness_rows)
-        evaluator = self.evaluator_factory(cfg.task, self.policy, cfg)
+        evaluator = self.evaluator_factory(
+            cfg.task if self.task_definition.is_default else self.task_definition,
+            self.policy, cfg)
         self.evaluator = evaluator
         bar = None
         if progress:
@@ -462,7 +470,8 @@ class Evolution:
         path = self.out_dir / 'best.npz'
         try:
             save_genome(path, genome, self.policy.description(), self.config.task,
-                        _genome_fitness(fitness))
+                        _genome_fitness(fitness),
+                        extra={'task_definition': json.dumps(self.task_record)})
         except OSError as error:
             raise OSError(error.errno, f'cannot write {path}: {error.strerror or error}') \
                 from None
@@ -477,12 +486,32 @@ class Evolution:
         """Test ``genome`` on ``final_episodes`` episodes; write and return final.json."""
         cfg = self.config
         seeds = episode_seeds(cfg.seed, 0, cfg.final_episodes, PURPOSE_FINAL)
-        result = evaluator.evaluate(genome[None], seeds)
+        if isinstance(evaluator, BatchEvaluator):
+            result = evaluator.evaluate(genome[None], seeds, gait=True)
+            gait = result.gait
+        else:  # Ray, the ROS graph: the same returns; the gait from the headless reference
+            result = evaluator.evaluate(genome[None], seeds)
+            gait = self._headless_gait(genome, seeds)
         returns = result.returns[0]
         final = {'task': cfg.task, 'arch': cfg.arch, 'algo': cfg.algo,
+                 'fitness': cfg.fitness,
                  'episodes': cfg.final_episodes, 'median': float(np.median(returns)),
                  'mean': float(returns.mean()), 'std': float(returns.std()),
                  'returns': returns.tolist(), 'episode_lengths': result.lengths[0].tolist(),
                  'failures': int(result.failures[0].sum())}
+        if gait is not None:
+            final['gait'] = {'summary': summarise(gait[0]), 'episodes': gait[0]}
+        final['task_definition'] = self.task_record
         write_json(self.out_dir / 'final.json', final)
         return final
+
+    def _headless_gait(self, genome: np.ndarray, seeds: np.ndarray):
+        cfg = self.config
+        evaluator = BatchEvaluator(
+            cfg.task if self.task_definition.is_default else self.task_definition,
+            self.policy, threads=cfg.threads, reset_noise_scale=cfg.reset_noise_scale,
+            steps=cfg.steps)
+        try:
+            return evaluator.evaluate(genome[None], seeds, gait=True).gait
+        finally:
+            evaluator.close()

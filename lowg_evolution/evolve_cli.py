@@ -3,15 +3,22 @@
 Headless and batched by default; ``--graph`` evaluates every individual through the ROS 2
 sim and controller nodes instead. Settings come from a YAML preset (``--config``,
 e.g. ``config/evolve_thesis.yaml`` or ``config/evolve_quick.yaml``) and then the flags.
+
+One run per directory: while it works the run holds an exclusive OS lock on ``--out``
+(:mod:`lowg_evolution.run_lock`); another ``lowg-evolve`` there (fresh, ``--force`` or
+``--resume``) is refused with one line naming its PID. ``--resume --generations N`` with
+N below the generations already done is refused.
 """
 import argparse
+import dataclasses
 from pathlib import Path
 import signal
 import sys
 import threading
 
-from lowg_evolution.evolution import Evolution, saved_config
+from lowg_evolution.evolution import Evolution, read_checkpoint, RunDirError, saved_config
 from lowg_evolution.run_config import ALGOS, ARCHS, load_run_config
+from lowg_evolution.run_lock import RunDirLock
 from lowg_rover_sim.cli import cli_errors, ros_args_stripped
 from lowg_rover_sim.tasks import TASKS
 
@@ -27,6 +34,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--episodes', type=int, help='episodes per new individual (thesis: 15)')
     p.add_argument('--epoch', type=int, help='generations between re-tests (thesis: 100)')
     p.add_argument('--seed', type=int)
+    p.add_argument('--retest-episodes', type=int,
+                   help='episodes of an epoch re-test (thesis: 30)')
+    p.add_argument('--final-episodes', type=int,
+                   help="episodes of the best individual's final test (thesis: 100)")
+    p.add_argument('--reset-noise-scale', type=float,
+                   help="initial-state noise in [0, 10) (default: the task's)")
+    p.add_argument('--fitness', metavar='NAME',
+                   help='fitness regime of config/worlds.yaml (default, thesis, walk; '
+                   'default: default)')
+    p.add_argument('--reward', metavar='KEY=VALUE', action='append', default=[],
+                   help='override a reward weight over the regime (RewardConfig field, e.g. '
+                   'survival_reward=0.5); repeatable')
+    p.add_argument('--rover', metavar='KEY=VALUE', action='append', default=[],
+                   help="override the rover's physics over the regime (SimConfig field, e.g. "
+                   'leg_stiffness_nm_per_rad=0); repeatable')
     p.add_argument('--threads', type=int, help='physics threads (default: all cores)')
     p.add_argument('--steps', type=int, help="episode length cap (default: the task's)")
     p.add_argument('--early-stop', dest='early_stop', action='store_true', default=None,
@@ -61,6 +83,9 @@ def graph_factory(attach: bool, graphs: int = 1):
             from lowg_evolution.graph_evaluator import GraphEvaluator
         except ImportError as error:
             raise ValueError(f'--graph needs ROS 2 (rclpy): {error}') from None
+        if not isinstance(task, str):
+            raise ValueError(f'--graph runs a task under the default fitness only; this run '
+                             f'asks for {task}: run it headless (without --graph)')
         return GraphEvaluator(task, policy, reset_noise_scale=cfg.reset_noise_scale,
                               steps=cfg.steps, attach=attach, graphs=graphs)
     return factory
@@ -82,10 +107,17 @@ def main(argv=None) -> int:
     if args.config is not None and args.config.is_dir():
         raise ValueError(f'--config {args.config} is a directory, expected a YAML file of '
                          'run settings')
+    with RunDirLock(args.out):  # before anything in --out is read: one run at a time
+        return _main(args)
+
+
+def _main(args) -> int:
     flags = dict(task=args.task, arch=args.arch, algo=args.algo,
                  generations=args.generations, population=args.population,
                  episodes=args.episodes, epoch=args.epoch, seed=args.seed,
-                 threads=args.threads, steps=args.steps, early_stop=args.early_stop)
+                 threads=args.threads, steps=args.steps, early_stop=args.early_stop,
+                 retest_episodes=args.retest_episodes, final_episodes=args.final_episodes,
+                 reset_noise_scale=args.reset_noise_scale, fitness=args.fitness)
     checkpoint = args.out / 'checkpoint.npz'
     saved = saved_config(checkpoint) if args.resume and args.config is None \
         and checkpoint.is_file() else None
@@ -97,6 +129,8 @@ def main(argv=None) -> int:
         if args.resume and preset is None and (args.out / 'config.yaml').is_file():
             preset = args.out / 'config.yaml'  # continue with the run's own settings
         config = load_run_config(preset, **flags)
+    config = with_overrides(config, reward=key_values(args.reward, '--reward'),
+                            rover=key_values(args.rover, '--rover'))
     try:
         return _run(args, config)
     except OSError as error:  # a full disk, a file that vanished: one line, no traceback
@@ -104,6 +138,38 @@ def main(argv=None) -> int:
             raise
         print(f'lowg-evolve: error: {error}', file=sys.stderr)
         return 1
+
+
+def key_values(items: list[str], flag: str) -> dict:
+    """``['a=1', 'b=0.5']`` -> ``{'a': 1, 'b': 0.5}`` (values read as YAML scalars)."""
+    import yaml
+
+    out = {}
+    for item in items:
+        key, sep, value = item.partition('=')
+        if not sep or not key.strip():
+            raise ValueError(f'{flag} {item!r}: expected KEY=VALUE, e.g. {flag} '
+                             + ('survival_reward=0.5' if flag == '--reward'
+                                else 'leg_stiffness_nm_per_rad=0'))
+        try:
+            out[key.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise ValueError(f'{flag} {item!r}: {value!r} is not a number') from None
+    return out
+
+
+def with_overrides(config, *, reward: dict, rover: dict):
+    """``config`` with the flags' reward and rover overrides merged over its own."""
+    if not reward and not rover:
+        return config
+    from lowg_evolution.run_config import ConfigError
+
+    try:
+        return dataclasses.replace(config, reward={**config.reward, **reward},
+                                   rover={**config.rover, **rover})
+    except ConfigError as error:
+        flag = '--rover' if 'rover' in str(error).split(';')[0] else '--reward'
+        raise ConfigError(f'{flag}: {error}') from None
 
 
 class _CtrlC:
@@ -122,7 +188,22 @@ class _CtrlC:
             raise KeyboardInterrupt
 
 
+def _check_resume_generations(out: Path, config) -> None:
+    """Refuse (one line) a resume asking for fewer generations than its checkpoint holds;
+    a checkpoint that does not read is the evolution's to report."""
+    try:
+        done = int(read_checkpoint(out / 'checkpoint.npz')['generation'])
+    except (RunDirError, ValueError, TypeError, OSError):
+        return
+    if config.generations < done:
+        raise RunDirError(f'--generations {config.generations} is below the {done} '
+                          f'generations already done in {out}; resume with --generations '
+                          f'{done} or more, or start a new run in another --out')
+
+
 def _run(args, config) -> int:
+    if args.resume:
+        _check_resume_generations(args.out, config)
     factory = graph_factory(args.attach, args.graphs) if args.graph else None
     if args.ray:  # Ray is imported only here
         from lowg_evolution.ray_evaluation import ray_evaluator_factory, stderr_note

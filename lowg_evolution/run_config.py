@@ -14,7 +14,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, get_args, Literal
 
-from lowg_rover_sim.tasks import TASKS
+from lowg_rover_sim import task_definition
+from lowg_rover_sim.config import DEFAULT_FITNESS
+from lowg_rover_sim.task_definition import TaskDefinition
+from lowg_rover_sim.tasks import BENCHMARK_TASKS, TASKS
 from lowg_rover_sim.typed_config import (
     check_at_least,
     check_in,
@@ -67,6 +70,16 @@ class RunConfig:
     """Episode length cap in control steps (null: the task's, 1000)."""
     reset_noise_scale: float | None = None
     """Initial-state noise scale in [0, 10) (null: the task's default)."""
+    fitness: str = DEFAULT_FITNESS
+    """The fitness regime (``config/worlds.yaml``'s ``fitness`` section: ``default``,
+    ``thesis``, ``walk``): the reward weights and rover physics the run is evolved on."""
+    reward: dict[str, Any] = field(default_factory=dict)
+    """Overrides of the reward weights over the regime's (``RewardConfig`` fields:
+    forward_weight, energy_weight_earth, impact_weight_earth, impact_threshold_n_earth,
+    survival_reward)."""
+    rover: dict[str, Any] = field(default_factory=dict)
+    """Overrides of the rover's physics over the regime's (``SimConfig`` fields, e.g.
+    leg_stiffness_nm_per_rad, leg_damping_nms_per_rad, friction)."""
     hyper: dict[str, Any] = field(default_factory=dict)
     """Optimizer hyperparameters (the fields of the algorithm's ``*Hyper`` dataclass,
     checked by the optimizer; empty: the thesis' values, 4.3)."""
@@ -82,7 +95,19 @@ class RunConfig:
         check_at_least(self, 2, 'population')
         check_at_least(self, 0, 'seed')
         check_in(self, 'reset_noise_scale', 0.0, 10.0)
+        task_definition.check(self.task_definition(),
+                              rover_task=self.task not in BENCHMARK_TASKS)
         effective_config(self.controller, key='controller')
+
+    def task_definition(self) -> TaskDefinition:
+        """The task this run evolves on: its name, fitness regime and overrides."""
+        return TaskDefinition(self.task, self.fitness, dict(self.reward), dict(self.rover))
+
+    def task_record(self) -> dict:
+        """Every number that defines the run's task (``task_definition.describe``)."""
+        return task_definition.describe(self.task_definition(),
+                                        reset_noise_scale=self.reset_noise_scale,
+                                        steps=self.steps)
 
     def to_dict(self) -> dict:
         return asdict(self)

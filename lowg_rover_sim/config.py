@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 from lowg_rover_sim.resources import resource_path
 from lowg_rover_sim.typed_config import (
@@ -31,9 +32,14 @@ from lowg_rover_sim.typed_config import (
 
 EARTH_GRAVITY_MPS2 = 9.81
 
-__all__ = ['ConfigError', 'EARTH_GRAVITY_MPS2', 'load_sim_config', 'load_worlds',
-           'read_yaml', 'RewardConfig', 'SimConfig', 'VariantSpec', 'WorldConfig',
-           'WorldSpec', 'WorldsFile']
+__all__ = ['ConfigError', 'DEFAULT_FITNESS', 'EARTH_GRAVITY_MPS2', 'FitnessRegime',
+           'load_fitness_regimes', 'load_sim_config', 'load_worlds', 'read_yaml',
+           'RewardConfig', 'SimConfig', 'VariantSpec', 'WorldConfig', 'WorldSpec',
+           'WorldsFile']
+
+DEFAULT_FITNESS = 'default'
+"""The fitness regime of a run that names none (``make evolve``'s, and every run made
+before regimes existed)."""
 
 
 @dataclass(frozen=True)
@@ -125,8 +131,29 @@ class VariantSpec:
 
 
 @dataclass(frozen=True)
+class FitnessRegime:
+    """A named fitness regime (``worlds.yaml``'s ``fitness`` section): overrides of the
+    reward weights and of the rover's physics (its passive legs, friction) that together
+    define the landscape a run is evolved on. Applied over ``reward`` and ``rover.yaml``;
+    a run's own ``reward``/``rover`` overrides apply over the regime."""
+
+    description: str = ''
+    """What the regime is for and how it was calibrated (one paragraph)."""
+    reward: dict[str, Any] = field(default_factory=dict)
+    """Overrides of :class:`RewardConfig` (its field names)."""
+    rover: dict[str, Any] = field(default_factory=dict)
+    """Overrides of :class:`SimConfig` (its field names)."""
+
+    def __post_init__(self):
+        check_types(self)
+        from_mapping(RewardConfig, self.reward, key='reward')
+        from_mapping(SimConfig, self.rover, key='rover')
+
+
+@dataclass(frozen=True)
 class WorldsFile:
-    """``config/worlds.yaml``: the worlds (thesis 4.5), their variants, the reward weights."""
+    """``config/worlds.yaml``: the worlds (thesis 4.5), their variants, the reward weights
+    and the fitness regimes."""
 
     worlds: dict[str, WorldSpec]
     """World name -> its gravity."""
@@ -134,9 +161,15 @@ class WorldsFile:
     """Overrides of the fitness weights, shared by every world."""
     variants: dict[str, VariantSpec] = field(default_factory=dict)
     """Variant name -> the world it varies and how."""
+    fitness: dict[str, FitnessRegime] = field(default_factory=dict)
+    """Regime name -> its overrides; ``default`` (no overrides) is always there."""
 
     def __post_init__(self):
         check_types(self)
+        if DEFAULT_FITNESS in self.fitness and (self.fitness[DEFAULT_FITNESS].reward
+                                                or self.fitness[DEFAULT_FITNESS].rover):
+            raise invalid(f'fitness.{DEFAULT_FITNESS}',
+                          'no overrides (the default regime is the weights above)', 'overrides')
         for name, variant in self.variants.items():
             if variant.world not in self.worlds:
                 raise invalid(f'variants.{name}.world',
@@ -184,9 +217,21 @@ def load_sim_config(path: Path | str | None = None, **overrides) -> SimConfig:
     return from_mapping(SimConfig, overrides, where='sim config override', base=sim)
 
 
+def _worlds_file(path: Path | str | None = None) -> WorldsFile:
+    return load_file(WorldsFile, path or resource_path('config', 'worlds.yaml'))
+
+
+def load_fitness_regimes(path: Path | str | None = None) -> dict[str, FitnessRegime]:
+    """The fitness regimes of ``config/worlds.yaml`` (or ``path``), ``default`` first."""
+    regimes = _worlds_file(path).fitness
+    return {DEFAULT_FITNESS: regimes.get(DEFAULT_FITNESS, FitnessRegime(
+        description="The project's weights (RewardConfig and worlds.yaml's reward).")),
+        **{k: v for k, v in regimes.items() if k != DEFAULT_FITNESS}}
+
+
 def load_worlds(path: Path | str | None = None) -> dict[str, WorldConfig]:
     """Load ``config/worlds.yaml`` (or ``path``): world and variant name -> WorldConfig."""
-    spec = load_file(WorldsFile, path or resource_path('config', 'worlds.yaml'))
+    spec = _worlds_file(path)
     worlds = {name: WorldConfig(name=name, gravity_mps2=world.gravity_mps2,
                                 reward=spec.reward)
               for name, world in spec.worlds.items()}

@@ -35,6 +35,10 @@ ACTUATED_JOINTS = LEG_JOINTS + (WHEEL_JOINT,)
 """The declared joint order: one effort per entry, on /effort_controller/commands too."""
 NUM_LEG_JOINTS = len(LEG_JOINTS)
 
+BODY_LENGTH_M = 1.0
+"""The body's length along the walking direction (thesis 1.1: body 1 x 1 x 0.4 m, height x
+length x width): the unit of the gait metrics' body lengths per second."""
+
 LIMB_LINKS = tuple(f'{leg}_{part}' for leg in LEGS for part in ('arm', 'forearm'))
 BODY_LINK = 'base_link'
 WHEEL_LINK = 'wheel'

@@ -17,6 +17,7 @@ from lowg_rover_sim.config import load_sim_config, load_worlds, SimConfig, World
 from lowg_rover_sim.rover_kernels import rover_step_outputs
 from lowg_rover_sim.rover_model import build_rover_model, rover_index
 from lowg_rover_sim.spec import ROVER_TASKS, VARIANT_TASKS
+from lowg_rover_sim.task_definition import check, resolve, TaskDefinition
 
 BENCHMARK_TASKS = ('swimmer', 'halfcheetah', 'ant')
 TASKS = ROVER_TASKS + BENCHMARK_TASKS + VARIANT_TASKS
@@ -158,6 +159,15 @@ class RoverTask(Task):
     ``rover_model.ACTUATED_JOINTS`` order (12 leg joints, front_left ... rear_right, each
     shoulder_yaw, shoulder_pitch, elbow; then the reaction wheel).
 
+    Efforts never exceed the limits: the vector env and the sim node clamp a finite
+    action beyond [-1, 1] (an effort beyond the limits) to the limit before it is applied,
+    costed or reported (:func:`lowg_rover_sim.efforts.clamp_to_limits`, counted), and an
+    evolved policy cannot ask for more: ``Policy.step`` returns actions clipped to
+    [-1, 1] (NaN -> 0), on top of each architecture's own bound (SNN ``sin`` decoding,
+    MLP/RNN ``tanh`` outputs), and ``action_to_effort`` of such an action is within
+    ``effort_limits`` exactly (``|a| <= 1`` gives ``|a * limit| <= limit`` in floating
+    point).
+
     ## Observation space (35,) -- all of it is what /joint_states and /imu carry
     | index  | observation                                      | unit     |
     |--------|--------------------------------------------------|----------|
@@ -263,9 +273,19 @@ class RoverTask(Task):
         return terms, touched
 
 
-def make_task(name: str, *, sim_config: SimConfig | None = None,
+def make_task(name, *, sim_config: SimConfig | None = None,
               worlds_path: str | None = None) -> Task:
-    """Build the task called ``name`` (see TASKS)."""
+    """Build the task ``name``: a name of TASKS, or a
+    :class:`~lowg_rover_sim.task_definition.TaskDefinition` (a task under a fitness regime,
+    with overrides; ConfigError, one line, for a bad one)."""
+    if isinstance(name, TaskDefinition):
+        definition, name = name, name.task
+        if name not in TASKS:
+            raise UnknownTaskError(f'unknown task {name!r}; valid tasks: {", ".join(TASKS)}')
+        check(definition, rover_task=name not in BENCHMARK_TASKS)
+        if not definition.is_default:
+            world, sim = resolve(definition, sim_config=sim_config, worlds_path=worlds_path)
+            return RoverTask(world, sim)
     if name in BENCHMARK_TASKS:
         # imported here: it imports gymnasium (for its model files), which the rover's
         # tasks do not need, and it builds on this module's Task

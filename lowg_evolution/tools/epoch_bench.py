@@ -44,10 +44,10 @@ class FirstCallEvaluator(BatchEvaluator):
 
     first = None
 
-    def evaluate(self, genomes, seeds):
+    def evaluate(self, genomes, seeds, **options):
         if self.first is None:
             self.first = (np.array(genomes, dtype=np.float64), np.array(seeds))
-        return super().evaluate(genomes, seeds)
+        return super().evaluate(genomes, seeds, **options)
 
 
 def timed_evaluator_factory(timed: TimedMakeVec):

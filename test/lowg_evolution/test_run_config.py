@@ -69,7 +69,8 @@ def test_an_unknown_key_lists_the_valid_ones(tmp_path, capsys):
     assert code == 2
     assert f"{path}: unknown key 'early_stopping'; valid keys: task, arch, algo, " \
         'generations, population, episodes, epoch, retest_episodes, final_episodes, ' \
-        'early_stop, seed, threads, steps, reset_noise_scale, hyper, controller' in err
+        'early_stop, seed, threads, steps, reset_noise_scale, fitness, reward, rover, hyper, ' \
+        'controller' in err
 
 
 def test_a_yaml_syntax_error_names_the_file_and_line(tmp_path, capsys):

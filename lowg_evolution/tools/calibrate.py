@@ -1,0 +1,140 @@
+"""Measure a fitness regime: the landscape the random initial populations see.
+
+``python -m lowg_evolution.tools.calibrate --fitness thesis [--tasks mars moon ceres]
+[--archs snn rnn mlp] [--genomes 24] [--episodes 2] [--json]``
+
+The thesis describes its landscape, not its constants (4.5.2, Figs 26 and 31): the random
+initial populations of every architecture score negative on Mars, the Moon and Ceres,
+"the Spiking Neural Networks having an edge over the others with a few individuals
+already scoring in positives", and its evolved RNNs and MLPs stay negative (Tables 6, 8,
+10). This command draws ``--genomes`` random genomes per architecture exactly as a run's
+initial population is drawn (``policy.init_genomes(default_rng([seed, 7]), n)``), tests
+each on the same ``--episodes`` episodes as generation 0 of a run with ``--seed``, and
+prints per world and architecture the median fitness, its quartiles, how many genomes
+score positive, and the gait verdict most of their episodes got; then, per world, the
+return of a zero command (every effort 0) on the same episodes: what standing still
+scores. The last line is JSON with ``--json``.
+"""
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
+from lowg_evolution.evolve_cli import key_values
+from lowg_rover_sim.cli import cli_errors
+from lowg_rover_sim.config import load_fitness_regimes
+from lowg_rover_sim.gait import summarise
+from lowg_rover_sim.spec import ROVER_TASKS
+from lowg_rover_sim.task_definition import check, TaskDefinition
+from lowg_rover_sim.tasks import make_task
+from lowg_rover_sim.vec_env import make_vec
+from lowg_snn_controller import make_policy
+
+ARCHS = ('snn', 'rnn', 'mlp')
+
+
+def zero_command(definition, seeds: np.ndarray, steps: int | None) -> dict:
+    """Return and gait of every effort 0 on the episodes ``seeds``."""
+    env = make_vec(definition, seeds.size, num_threads=1, autoreset=False)
+    try:
+        env.reset(seed=seeds.tolist())
+        from lowg_rover_sim.gait import GaitRecorder
+
+        gait = GaitRecorder(env.task, env.buffers, seeds.size)
+        zeros = np.zeros((seeds.size, env.task.act_dim))
+        returns = np.zeros(seeds.size)
+        for _ in range(steps or env.task.max_episode_steps):
+            _, reward, terminated, truncated, info = env.step(zeros)
+            returns += reward
+            gait.step(env.buffers, zeros, info['active'], terminated, truncated,
+                      info['failure'])
+            if env.episode_done.all():
+                break
+        summary = summarise(gait.episodes())
+        return {'median': float(np.median(returns)), 'verdict': summary['verdict'],
+                'distance_m': summary['distance_m']['median']}
+    finally:
+        env.close()
+
+
+def random_population(definition, arch: str, genomes: int, seeds: np.ndarray, seed: int,
+                      steps: int | None, threads: int | None) -> dict:
+    task = make_task(definition)
+    policy = make_policy(arch, task.obs_dim, task.act_dim, {})
+    population = policy.init_genomes(np.random.default_rng([seed, 7]), genomes)
+    evaluator = BatchEvaluator(definition, policy, threads=threads, steps=steps)
+    try:
+        result = evaluator.evaluate(population, seeds, gait=True)
+    finally:
+        evaluator.close()
+    fitness = result.fitness()
+    episodes = [e for individual in result.gait for e in individual]
+    summary = summarise(episodes)
+    return {'median': float(np.median(fitness)), 'q25': float(np.quantile(fitness, 0.25)),
+            'q75': float(np.quantile(fitness, 0.75)), 'best': float(fitness.max()),
+            'positive': int((fitness > 0).sum()), 'genomes': genomes,
+            'verdicts': summary['verdicts'],
+            'mean_action_sq': summary['mean_action_sq']['median']}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='python -m lowg_evolution.tools.calibrate',
+                                description=__doc__.split('\n\n')[0])
+    p.add_argument('--fitness', default='default', help='the regime (config/worlds.yaml)')
+    p.add_argument('--reward', metavar='KEY=VALUE', action='append', default=[],
+                   help='reward override over the regime; repeatable')
+    p.add_argument('--rover', metavar='KEY=VALUE', action='append', default=[],
+                   help='rover physics override over the regime; repeatable')
+    p.add_argument('--tasks', nargs='+', default=['mars', 'moon', 'ceres'],
+                   choices=ROVER_TASKS + ('ceres_low_movement_cost',))
+    p.add_argument('--archs', nargs='+', default=list(ARCHS), choices=ARCHS)
+    p.add_argument('--genomes', type=int, default=24, help='random genomes per architecture')
+    p.add_argument('--episodes', type=int, default=2, help='episodes per genome')
+    p.add_argument('--seed', type=int, default=0, help='the run seed whose generation 0 '
+                   'is drawn')
+    p.add_argument('--steps', type=int, help="episode length cap (default: the task's)")
+    p.add_argument('--threads', type=int, help='physics threads (default: all cores)')
+    p.add_argument('--json', action='store_true', help='also print the figures as JSON')
+    return p
+
+
+@cli_errors
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    for name in ('genomes', 'episodes'):
+        if getattr(args, name) < 1:
+            raise ValueError(f'--{name} must be >= 1, got {getattr(args, name)}')
+    regimes = load_fitness_regimes()
+    if args.fitness not in regimes:
+        raise ValueError(f'--fitness {args.fitness!r}: expected one of {", ".join(regimes)}')
+    seeds = episode_seeds(args.seed, 0, args.episodes, 0)
+    figures = {'fitness': args.fitness, 'genomes': args.genomes, 'episodes': args.episodes,
+               'seed': args.seed, 'tasks': {}}
+    print(f'fitness regime {args.fitness!r}: {args.genomes} random genomes per architecture, '
+          f'{args.episodes} episodes each (seed {args.seed})')
+    print(f'{"task":<24} {"arch":<5} {"median":>9} {"q25":>9} {"q75":>9} {"best":>9} '
+          f'{"positive":>9}  verdicts (episodes)')
+    for task in args.tasks:
+        definition = TaskDefinition(task, args.fitness, key_values(args.reward, '--reward'),
+                                    key_values(args.rover, '--rover'))
+        check(definition, rover_task=True)
+        row = figures['tasks'][task] = {}
+        for arch in args.archs:
+            r = row[arch] = random_population(definition, arch, args.genomes, seeds,
+                                              args.seed, args.steps, args.threads)
+            verdicts = ', '.join(f'{k} {v}' for k, v in r['verdicts'].items() if v)
+            print(f'{task:<24} {arch:<5} {r["median"]:>9.1f} {r["q25"]:>9.1f} '
+                  f'{r["q75"]:>9.1f} {r["best"]:>9.1f} {r["positive"]:>4}/{r["genomes"]:<4}  '
+                  f'{verdicts}', flush=True)
+        z = row['zero_command'] = zero_command(definition, seeds, args.steps)
+        print(f'{task:<24} {"zero":<5} {z["median"]:>9.1f}  (every effort 0: '
+              f'{z["verdict"]}, {z["distance_m"]:.2f} m)', flush=True)
+    if args.json:
+        print(json.dumps(figures))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,98 @@
+"""The fitness is a run parameter, and every return comes with what the rover did."""
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from lowg_evolution.evaluate_cli import main as evaluate_main
+from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
+from lowg_evolution.evolve_cli import main as evolve_main
+from lowg_evolution.tools.calibrate import main as calibrate_main
+from lowg_rover_sim.task_definition import TaskDefinition
+from lowg_snn_controller import load_genome, make_policy
+
+TINY = ['--task', 'moon', '--arch', 'snn', '--algo', 'de', '--generations', '2',
+        '--population', '12', '--episodes', '1', '--steps', '40', '--final-episodes', '3',
+        '--threads', '1', '--no-progress']
+
+
+@pytest.fixture(scope='module')
+def overridden_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp('fitness') / 'run'
+    assert evolve_main(TINY + ['--out', str(out), '--fitness', 'thesis',
+                               '--reward', 'survival_reward=0.5',
+                               '--rover', 'leg_damping_nms_per_rad=4']) == 0
+    return out
+
+
+def test_the_run_records_its_fitness_in_config_final_and_genome(overridden_run):
+    config = yaml.safe_load((overridden_run / 'config.yaml').read_text())
+    assert config['fitness'] == 'thesis'
+    assert config['reward'] == {'survival_reward': 0.5}
+    assert config['rover'] == {'leg_damping_nms_per_rad': 4}
+    final = json.loads((overridden_run / 'final.json').read_text())
+    resolved = final['task_definition']['resolved_reward']
+    assert resolved['survival_reward'] == 0.5 and resolved['energy_weight_earth'] == 5.0
+    assert final['task_definition']['resolved_rover']['leg_damping_nms_per_rad'] == 4.0
+    record = json.loads(str(load_genome(overridden_run / 'best.npz').extra['task_definition']))
+    assert record == final['task_definition']
+    summary = final['gait']['summary']
+    assert sum(summary['verdicts'].values()) == 3 and len(final['gait']['episodes']) == 3
+
+
+def test_evaluate_reproduces_the_final_test_under_the_recorded_fitness(overridden_run, capsys):
+    final = json.loads((overridden_run / 'final.json').read_text())
+    capsys.readouterr()
+    assert evaluate_main(['--genome', str(overridden_run / 'best.npz'), '--final-test',
+                          '--seed', '0', '--episodes', '3', '--steps', '40', '--threads', '1',
+                          '--json']) == 0
+    (result,) = json.loads(capsys.readouterr().out.strip().splitlines()[-1])['genomes'].values()
+    assert result['returns'] == final['returns']
+    assert result['definition']['fitness'] == 'thesis'
+    assert result['gait']['episodes'] == final['gait']['episodes']
+
+
+def test_evaluate_under_another_fitness_says_so(overridden_run, capsys):
+    assert evaluate_main(['--genome', str(overridden_run / 'best.npz'), '--final-test',
+                          '--episodes', '2', '--steps', '40', '--threads', '1',
+                          '--fitness', 'default']) == 0
+    assert 'is tested under moon' in capsys.readouterr().err
+
+
+def test_recording_the_gait_does_not_change_a_bit():
+    policy = make_policy('snn', 35, 13)
+    genomes = policy.init_genomes(np.random.default_rng(1), 3)
+    seeds = episode_seeds(0, 0, 2)
+    evaluator = BatchEvaluator(TaskDefinition('moon', 'thesis'), policy, threads=1, steps=60)
+    try:
+        plain = evaluator.evaluate(genomes, seeds)
+        with_gait = evaluator.evaluate(genomes, seeds, gait=True)
+    finally:
+        evaluator.close()
+    assert np.array_equal(plain.returns, with_gait.returns)
+    assert plain.gait is None and len(with_gait.gait) == 3 and len(with_gait.gait[0]) == 2
+
+
+@pytest.mark.parametrize('flags, message', [
+    (['--fitness', 'lazy'], 'fitness: expected one of default, thesis, walk'),
+    (['--reward', 'speed=1'], "--reward: unknown key 'reward.speed'"),
+    (['--reward', 'survival_reward'], "--reward 'survival_reward': expected KEY=VALUE"),
+    (['--task', 'ant', '--fitness', 'thesis'], "task 'ant' keeps Gymnasium's reward"),
+])
+def test_a_bad_fitness_flag_is_one_line(tmp_path, capsys, flags, message):
+    args = [a for a in TINY if a not in ('--task', 'moon')] if '--task' in flags else TINY
+    assert evolve_main(args + flags + ['--out', str(tmp_path / 'r')]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_calibration_command_measures_a_regime(capsys):
+    assert calibrate_main(['--fitness', 'thesis', '--tasks', 'moon', '--archs', 'rnn',
+                           '--genomes', '3', '--episodes', '1', '--steps', '40',
+                           '--threads', '1', '--json']) == 0
+    figures = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    moon = figures['tasks']['moon']
+    assert moon['rnn']['genomes'] == 3 and moon['rnn']['median'] < 0
+    assert moon['zero_command']['verdict'] == 'stands'
+    assert abs(moon['zero_command']['median']) < 1.0  # standing earns nothing

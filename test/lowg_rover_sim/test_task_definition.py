@@ -1,0 +1,48 @@
+"""Fitness regimes and task definitions: the task a run is evolved on, beyond its name."""
+import pytest
+
+from lowg_rover_sim.config import ConfigError, load_fitness_regimes, load_worlds
+from lowg_rover_sim.task_definition import describe, resolve, TaskDefinition
+from lowg_rover_sim.tasks import make_task
+
+
+def test_the_shipped_regimes_are_default_thesis_and_walk():
+    regimes = load_fitness_regimes()
+    assert list(regimes) == ['default', 'thesis', 'walk']
+    assert not regimes['default'].reward and not regimes['default'].rover
+    assert regimes['thesis'].reward['survival_reward'] == 0.0
+    assert regimes['walk'].reward['survival_reward'] == 0.0
+
+
+def test_a_regime_and_overrides_layer_over_the_defaults():
+    world, sim = resolve(TaskDefinition('moon', 'thesis', {'forward_weight': 3.0},
+                                        {'leg_stiffness_nm_per_rad': 20.0}))
+    assert world.reward.energy_weight_earth == 5.0  # the regime's
+    assert world.reward.survival_reward == 0.0      # the regime's
+    assert world.reward.forward_weight == 3.0       # the override's
+    assert sim.leg_stiffness_nm_per_rad == 20.0
+    assert world.gravity_mps2 == load_worlds()['moon'].gravity_mps2
+    task = make_task(TaskDefinition('moon', 'thesis'))
+    assert task.world.reward.survival_reward == 0.0
+
+
+def test_the_default_definition_builds_the_task_its_name_builds():
+    by_name, by_definition = make_task('moon'), make_task(TaskDefinition('moon'))
+    assert by_name.world == by_definition.world
+    record = describe(TaskDefinition('moon'))
+    assert record['resolved_reward']['survival_reward'] == 1.0
+    assert record['resolved_rover']['leg_stiffness_nm_per_rad'] == 150.0
+    assert record['episode_steps'] == 1000
+
+
+@pytest.mark.parametrize('definition, message', [
+    (TaskDefinition('moon', 'lazy'), "fitness: expected one of default, thesis, walk, got str"),
+    (TaskDefinition('moon', reward={'speed': 1.0}), "unknown key 'reward.speed'"),
+    (TaskDefinition('moon', rover={'friction': -1.0}), 'friction'),
+    (TaskDefinition('ant', 'thesis'), "task 'ant' keeps Gymnasium's reward"),
+])
+def test_a_bad_definition_is_one_line(definition, message):
+    with pytest.raises(ConfigError) as error:
+        make_task(definition)
+    assert message in str(error.value)
+    assert '\n' not in str(error.value)
