@@ -20,6 +20,8 @@
 #            50-100 generations and the ordering of the architectures already in the
 #            initial populations (Figs 26, 31), so 20 generations test the ordering, not
 #            the final fitness.
+#   quick_thesis - quick under the `thesis` fitness regime (issue: does the ordering
+#            appear on a landscape like the thesis'?).
 #   smoke  - a minute or two, for tests: every configuration, 2 generations of 12
 #            individuals on 50-step episodes.
 study: low_gravity
@@ -54,6 +56,14 @@ presets:
     generations: 20
     epoch: 10
     retest_episodes: 8
+  quick_thesis:      # quick under the thesis-calibrated fitness (config/worlds.yaml)
+    seeds: [0, 1]
+    population: 16
+    episodes: 4
+    generations: 20
+    epoch: 10
+    retest_episodes: 8
+    fitness: thesis
   smoke:
     population: 12
     episodes: 1

@@ -36,7 +36,7 @@ def test_the_default_definition_builds_the_task_its_name_builds():
 
 
 @pytest.mark.parametrize('definition, message', [
-    (TaskDefinition('moon', 'lazy'), "fitness: expected one of default, thesis, walk, got str"),
+    (TaskDefinition('moon', 'lazy'), 'fitness: expected one of default, thesis, walk, got str'),
     (TaskDefinition('moon', reward={'speed': 1.0}), "unknown key 'reward.speed'"),
     (TaskDefinition('moon', rover={'friction': -1.0}), 'friction'),
     (TaskDefinition('ant', 'thesis'), "task 'ant' keeps Gymnasium's reward"),
