@@ -1,7 +1,7 @@
 """The lowg rover graph for ROS 2 users: the sim, the controller and, optionally, evolution.
 
     ros2 launch lowg_rover_sim rover_graph.launch.py genome:=best.npz [task:=moon]
-        [mode:=realtime|lockstep] [real_time_factor:=1.0]
+        [mode:=realtime|lockstep] [real_time_factor:=1.0] [autostart:=true|false]
     ros2 launch lowg_rover_sim rover_graph.launch.py genome:=seed.npz evolve:=true \\
         [out:=runs/graph] [generations:=10] [population:=12] [episodes:=2]
 
@@ -13,6 +13,12 @@ architecture (any, e.g. from a short headless ``lowg-evolve`` run).
 Without ``launch`` (this repository's tests): ``python -m lowg_evolution.graph_supervisor``
 starts the sim and the controller as supervised processes, and ``lowg-evolve --graph``
 starts its own.
+
+The controller is a managed (lifecycle) node. In this simulated graph it arms itself
+(``autostart:=true``, the default here); ``autostart:=false`` leaves it unconfigured, as
+on a rover, for an operator to bring up (docs/ros.md, "Bringing a rover up"):
+``ros2 lifecycle set /lowg_controller configure``, check ``/diagnostics``, then
+``ros2 lifecycle set /lowg_controller activate``.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess
@@ -35,6 +41,9 @@ def generate_launch_description():
         DeclareLaunchArgument('mode', default_value='realtime',
                               description='realtime or lockstep (evolve:=true: lockstep)'),
         DeclareLaunchArgument('real_time_factor', default_value='1.0'),
+        DeclareLaunchArgument('autostart', default_value='true',
+                              description='the controller configures and activates itself '
+                              '(false: an operator arms it)'),
         DeclareLaunchArgument('evolve', default_value='false',
                               description='also run the evolution node on this graph'),
         DeclareLaunchArgument('out', default_value='runs/graph'),
@@ -50,6 +59,8 @@ def generate_launch_description():
         Node(package='lowg_snn_controller', executable='controller', name='lowg_controller',
              output='screen',
              parameters=[{'genome_path': LaunchConfiguration('genome'),
+                          'autostart': ParameterValue(LaunchConfiguration('autostart'),
+                                                      value_type=bool),
                           # a lockstep sim needs one command per step, paired by stamp
                           'input_pairing': PythonExpression([
                               "'exact' if '", evolve, "' == 'true' or '",

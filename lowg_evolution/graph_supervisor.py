@@ -60,14 +60,17 @@ def sim_command(task: str, mode: str = 'lockstep', *, seed: int | None = None,
 
 
 def controller_command(genome: str | os.PathLike, namespace: str | None = None, *,
-                       input_pairing: str = 'exact') -> list[str]:
+                       input_pairing: str = 'exact', autostart: bool = True) -> list[str]:
     """The command line that starts the controller node with ``genome`` (in
     ``namespace``, where it talks to the sim of that namespace). ``input_pairing``:
     ``exact`` (one command per sim step, by stamp: what lockstep evaluation needs for the
-    headless bits) or ``realtime`` (the controller's own control loop, as on a rover)."""
+    headless bits) or ``realtime`` (the controller's own control loop, as on a rover).
+    ``autostart``: the managed node configures and activates itself at start (a
+    simulated graph; false: it waits to be armed, as on a rover)."""
     return _in_namespace([sys.executable, '-m', 'lowg_snn_controller.controller_node',
                           '--genome', str(genome),
-                          '--ros-args', '-p', f'input_pairing:={input_pairing}'], namespace)
+                          '--ros-args', '-p', f'input_pairing:={input_pairing}',
+                          '-p', f'autostart:={str(autostart).lower()}'], namespace)
 
 
 def clean_shared_memory() -> bool:

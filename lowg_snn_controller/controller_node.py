@@ -1,11 +1,33 @@
-"""The controller node: an evolved genome driving the rover over ROS 2.
+"""The controller node: an evolved genome driving the rover over ROS 2, armed on purpose.
 
 ``ros2 run lowg_snn_controller controller --genome best.npz`` /
 ``lowg-controller --genome best.npz`` (or ``--ros-args -p genome_path:=best.npz``).
 It needs a genome file and the rover's spec (:mod:`lowg_rover_sim.spec`) only: no
-mujoco, no gymnasium, no simulator module (the ROS-free core is
-:class:`lowg_snn_controller.rover_controller.RoverController`; which inputs make a step:
-:mod:`lowg_snn_controller.input_monitor`).
+mujoco, no gymnasium, no simulator module. The node is a thin adapter: the policy is
+:class:`lowg_snn_controller.rover_controller.RoverController`, which inputs make a step
+:mod:`lowg_snn_controller.input_monitor`, which command each step sends
+:mod:`lowg_snn_controller.control_loop`, the safe command, tilt stop, soft start, limits
+and timing figures :mod:`lowg_snn_controller.safety`; all ROS-free.
+
+A managed (lifecycle) node (``rclpy.lifecycle``; ``ros2 lifecycle set /lowg_controller
+configure|activate|deactivate|cleanup|shutdown``, or the ``~/change_state`` service):
+
+- *unconfigured* (at start): the genome file given is checked (a file that cannot be
+  used stops the node with one line); nothing is published on the command topic.
+- ``configure``: loads the genome (``genome_path``'s value now) and the rover spec,
+  builds the policy, subscribes to the inputs and starts the control loop; a genome that
+  cannot be used fails the transition with the reason (logged, on ``/diagnostics``).
+- *inactive* (configured, not armed): realtime, the safe command at the control rate
+  (a ros2_control effort controller holds the last command it got, so a silent
+  controller would leave its last effort applied); exact, no command.
+- ``activate`` arms it: the policy drives, from its initial state, soft-started;
+  refused (the reason logged) while the IMU says the rover is tilted past the limit.
+- ``deactivate`` disarms it: the safe command from the next control step on.
+- ``cleanup`` / ``shutdown`` (and the process ending): one last command of zero efforts
+  (damping held constant would not be damping), then the loop and the subscriptions go.
+- ``autostart`` (read-only, default false): configure and activate at once, as a
+  simulation wants; the launch file and the graph supervisor (``lowg-evolve --graph``,
+  the lockstep evaluation, ``make evolve``'s graph paths) set it.
 
 Topics (relative names: a namespace moves them all):
 
@@ -13,29 +35,41 @@ Topics (relative names: a namespace moves them all):
   order) and ``imu`` (sensor_msgs/Imu);
 - publishes ``effort_controller/commands`` (std_msgs/Float64MultiArray, 13 efforts in N m,
   ``ACTUATED_JOINTS`` order; reliable, depth 10) and ``/diagnostics``
-  (diagnostic_msgs/DiagnosticArray, about 1 Hz: loop rate, input ages, rejected messages,
-  skipped and stale steps, stale periods, the genome in use).
+  (diagnostic_msgs/DiagnosticArray, about 1 Hz: the lifecycle state, the stop and its
+  reason, loop rate and timing figures (period mean, p50, p99, worst deviation, missed
+  deadlines, input ages at the step, step compute time), rejected messages, skipped,
+  stale, safe, clamped and non-finite steps, the genome in use). Level ERROR while a tilt
+  stop is latched or the last configure failed; WARN while inputs are stale or bad
+  messages, skipped or non-finite steps happened since the last report; else OK.
+- service ``~/rearm`` (std_srvs/Trigger): clear a latched tilt stop while active
+  (refused while still tilted); deactivate + activate does the same.
 
-Parameters (declared with their type, range and description; a bad value is refused with
-one line):
+Parameters (declared with their type, range and description, all read-only but
+``genome_path``; a bad value stops the node with one line):
 
-- ``input_pairing`` (string, read-only, default ``realtime``): ``realtime``, for a
-  rover's drivers: a steady timer at the genome's control step (``control_dt_s`` of the
-  rover spec, 0.02 s) uses the latest joint state and IMU sample, each no older than its
-  age limit; inputs best effort (sensor-data QoS, which matches reliable and best-effort
-  drivers). ``exact``: a joint state and an IMU sample with the same stamp make one step
-  at once, as the lockstep sim needs (reliable, depth 10; one command per pair, its label
+- ``input_pairing`` (string, default ``realtime``): ``realtime``, for a rover's drivers:
+  a steady timer at the genome's control step (``control_dt_s`` of the rover spec,
+  0.02 s) uses the latest joint state and IMU sample, each no older than its age limit;
+  inputs best effort (sensor-data QoS, which matches reliable and best-effort drivers).
+  ``exact``: a joint state and an IMU sample with the same stamp make one step at once,
+  as the lockstep sim needs (reliable, depth 10; one command per pair, its label
   ``efforts@<sec>.<nanosec>``); the project's graph evaluation selects it.
-- ``max_joint_state_age_s``, ``max_imu_age_s`` (double, read-only, in [0.001, 10],
-  default 0.1): real time, how old the latest good reading of each input may be.
+- ``max_joint_state_age_s``, ``max_imu_age_s`` (double, in [0.001, 10], default 0.1):
+  real time, how old the latest good reading of each input may be.
+- ``autostart`` (bool, default false): see above.
+- ``safe_damping_nms_per_rad``, ``max_tilt_rad``, ``soft_start_s``,
+  ``effort_limit_scale``, ``timing_window_s`` (double): :data:`lowg_snn_controller.
+  safety.SETTINGS` (defaults 5 N m s/rad, 0.6 rad, 1.5 s, 1.0, 10 s; why 0.6 rad:
+  :mod:`lowg_snn_controller.safety`).
 - ``genome_path`` (string): the genome file; setting it swaps the genome.
 
-Stale or bad input (see :mod:`lowg_snn_controller.input_monitor`): while an input is
-missing or older than its limit, each control step sends zero efforts and warns
-(throttled); the first step with fresh input starts a new episode (the policy's initial
-state). A message with a joint missing or a NaN/inf value is rejected (counted, warned);
-a step whose latest message is such is skipped: real time, zero efforts; exact, no
-command.
+Faults (realtime; every one sends the safe command, leg damping by default; see
+:mod:`lowg_snn_controller.control_loop`): stale or missing input (warned, throttled; the
+first step with fresh input starts a new episode); a message with a joint missing or a
+NaN/inf value (rejected, counted; steps while it is the latest are skipped); a tilt
+past ``max_tilt_rad`` (latched, ERROR, until re-armed); a non-finite effort (never
+published, counted). Exact pairing keeps the headless bits: no soft start, no tilt stop
+(the reasons: :mod:`lowg_snn_controller.control_loop`); a skipped pair gets no command.
 
 Episodes and genome swap: set ``genome_path`` (e.g. ``ros2 param set /lowg_controller
 genome_path other.npz``). The file is loaded and checked at once; a file that cannot be
@@ -43,13 +77,15 @@ read, or whose architecture (description, genome size) differs from the running
 controller's, is refused with the reason as the SetParameters result's ``reason``. An
 accepted genome takes over at the next episode start, never within an episode: exact,
 at the next pair stamped at or before the previous one (the sim's clock goes back to 0
-at each ``~/reset``); real time, at the next control step, which starts a new episode.
+at each ``~/reset``); real time, at the next control step, which starts a new episode
+(soft-started). Unconfigured, a readable file is accepted and ``configure`` loads it.
 """
 import argparse
 import array
 import sys
 import time
 
+from lowg_snn_controller.control_loop import ExactLoop, RealtimeLoop
 from lowg_snn_controller.input_monitor import (
     AgeLimits,
     ExactPairing,
@@ -58,6 +94,7 @@ from lowg_snn_controller.input_monitor import (
     RealtimePairing,
 )
 from lowg_snn_controller.rover_controller import genome_swap_problem, RoverController
+from lowg_snn_controller.safety import roll_pitch, SafetyConfig, SETTINGS, tilt_problem
 
 __all__ = ['controller_node_class', 'genome_swap_problem', 'main', 'NODE_NAME']
 
@@ -77,20 +114,24 @@ def _make_node_class():
     import rclpy
     from rclpy.clock import Clock, ClockType
     from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-    from rclpy.node import Node
+    from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
     from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Imu, JointState
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+    from std_srvs.srv import Trigger
 
-    from lowg_rover_sim.spec import COMMAND_TOPIC, IMU_TOPIC, JOINT_STATES_TOPIC
+    from lowg_rover_sim.spec import COMMAND_TOPIC, IMU_TOPIC, JOINT_STATES_TOPIC, rover_spec
+    from lowg_snn_controller.genome_file import GenomeFileError, load_genome
 
     string, double = ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE
+    boolean = ParameterType.PARAMETER_BOOL
     age_range = [FloatingPointRange(from_value=0.001, to_value=10.0)]
+    SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
     def stamp_of(msg) -> tuple[int, int]:
         return (msg.header.stamp.sec, msg.header.stamp.nanosec)
 
-    class ControllerNode(Node):
+    class ControllerNode(LifecycleNode):
         """The controller node (see the module docstring)."""
 
         def __init__(self, genome_path: str = ''):
@@ -108,84 +149,219 @@ def _make_node_class():
                 self.declare_parameter(name, 0.1, ParameterDescriptor(
                     type=double, read_only=True, floating_point_range=age_range,
                     description=f'realtime: the oldest the latest {what} may be (s, since '
-                    'it arrived); older, the controller sends zero efforts'))
+                    'it arrived); older, the controller sends the safe command'))
+            self.declare_parameter('autostart', False, ParameterDescriptor(
+                type=boolean, read_only=True, description='configure and activate at '
+                'start (a simulation); false: an operator arms the node (configure, '
+                'activate)'))
+            for setting in SETTINGS:
+                self.declare_parameter(setting.name, setting.default, ParameterDescriptor(
+                    type=double, read_only=True, description=setting.description,
+                    floating_point_range=[FloatingPointRange(from_value=setting.low,
+                                                             to_value=setting.high)]))
             path = self.get_parameter('genome_path').value
             if not path:
                 raise ValueError('no genome: pass --genome FILE or -p genome_path:=FILE')
-            pairing = self.get_parameter('input_pairing').value
-            if pairing not in PAIRINGS:
-                raise ValueError(f'input_pairing {pairing!r}: expected one of '
+            self.pairing = self.get_parameter('input_pairing').value
+            if self.pairing not in PAIRINGS:
+                raise ValueError(f'input_pairing {self.pairing!r}: expected one of '
                                  f'{", ".join(PAIRINGS)}')
-            self.core = RoverController.from_file(path)
-            if pairing == 'exact':
-                self.inputs = ExactPairing(self.core.spec.joint_names)
-            else:
-                self.inputs = RealtimePairing(AgeLimits(
-                    self.get_parameter('max_joint_state_age_s').value,
-                    self.get_parameter('max_imu_age_s').value), self.core.spec.joint_names)
+            self.limits = AgeLimits(self.get_parameter('max_joint_state_age_s').value,
+                                    self.get_parameter('max_imu_age_s').value)
+            self.settings = SafetyConfig(**{s.name: self.get_parameter(s.name).value
+                                            for s in SETTINGS})
+            load_genome(path)  # a file that cannot be used stops the node now, in one line
+            self.spec = rover_spec()
+            self.state = 'unconfigured'
+            self.loop = None
+            self.problem = None  # why the last configure or activate failed
+            self._entities = ()
             self._rate = LoopRate()
-            self._stale_since_s = None  # real time: when the current stale spell began
-            self._reported = self.inputs.snapshot()
+            self._reported = None
             self._command = Float64MultiArray()
-            self._command_dim = MultiArrayDimension(size=self.core.spec.act_dim,
-                                                    stride=self.core.spec.act_dim)
+            self._command_dim = MultiArrayDimension(size=self.spec.act_dim,
+                                                    stride=self.spec.act_dim)
             self._command.layout.dim = [self._command_dim]
-            self._zeros = array.array('d', self.core.zero_efforts().tobytes())
-            self.add_on_set_parameters_callback(self._on_set_parameters)
-            quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
+            self._zeros = array.array('d', bytes(8 * self.spec.act_dim))
+            self._per_step_subscriptions = ()
             commands_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-            # No QoS-event waitables on the per-step topics: each one costs every spin.
+            # No QoS-event waitables on the per-step topics: each one costs every spin. A
+            # plain publisher, not a lifecycle one, made once: inactive, realtime, it sends
+            # the safe command, and cleanup's last zero command must still reach the rover.
             self._pub = self.create_publisher(
                 Float64MultiArray, COMMAND_TOPIC, commands_qos,
                 event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+            self._stale_since_s = None  # real time: when the current stale spell began
+            self.add_on_set_parameters_callback(self._on_set_parameters)
             self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-            inputs_qos = commands_qos if pairing == 'exact' else qos_profile_sensor_data
+            self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+            self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics,
+                              clock=self._steady)
+            self.create_service(Trigger, '~/rearm', self._on_rearm)
+            self._rate.report(time.monotonic())
+            if self.get_parameter('autostart').value:
+                for transition in (self.trigger_configure, self.trigger_activate):
+                    if transition() != SUCCESS:
+                        raise ValueError(f'autostart: {self.problem}')
+            else:
+                self.get_logger().info(
+                    f'controller unconfigured, genome {path}: configure, check '
+                    '/diagnostics, then activate to arm it')
+
+        # lifecycle transitions
+        def on_configure(self, state):
+            path = self.get_parameter('genome_path').value
+            try:
+                core = RoverController.from_file(path, self.spec)
+            except (GenomeFileError, ValueError, OSError) as error:
+                return self._refuse('configure', str(error))
+            if self.pairing == 'exact':
+                inputs = ExactPairing(core.spec.joint_names)
+                self.loop = ExactLoop(core, inputs, self.settings)
+            else:
+                inputs = RealtimePairing(self.limits, core.spec.joint_names)
+                self.loop = RealtimeLoop(core, inputs, self.settings)
+            self.core, self.inputs = core, inputs
+            self._reported = (inputs.snapshot(), vars(self.loop.guard.counters).copy())
+            quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
+            commands_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+            inputs_qos = commands_qos if self.pairing == 'exact' else qos_profile_sensor_data
             self._per_step_subscriptions = (
                 self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joints,
                                          inputs_qos, event_callbacks=quiet),
                 self.create_subscription(Imu, IMU_TOPIC, self._on_imu, inputs_qos,
                                          event_callbacks=quiet))
-            steady = Clock(clock_type=ClockType.STEADY_TIME)
-            if pairing == 'realtime':
-                self.create_timer(self.core.spec.control_dt_s, self._on_control_tick,
-                                  clock=steady)
-            self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics, clock=steady)
-            self._rate.report(time.monotonic())
-            rate = ('every joint state + IMU pair of equal stamp' if pairing == 'exact' else
-                    f'{1 / self.core.spec.control_dt_s:g} Hz, inputs at most '
-                    f'{self.inputs.limits.joint_states_s:g} s (joint states) / '
-                    f'{self.inputs.limits.imu_s:g} s (IMU) old')
+            self._timer = None
+            if self.pairing == 'realtime':
+                self._timer = self.create_timer(core.spec.control_dt_s, self._on_control_tick,
+                                                clock=self._steady)
+            self.state, self.problem = 'inactive', None
+            guard = self.loop.guard
+            rate = ('every joint state + IMU pair of equal stamp (no soft start, no tilt '
+                    'stop)' if self.pairing == 'exact' else
+                    f'{1 / core.spec.control_dt_s:g} Hz, inputs at most '
+                    f'{inputs.limits.joint_states_s:g} s (joint states) / '
+                    f'{inputs.limits.imu_s:g} s (IMU) old, tilt stop past '
+                    f'{self.settings.max_tilt_rad:g} rad, soft start '
+                    f'{self.settings.soft_start_s:g} s')
             self.get_logger().info(
-                f'{self.core.policy.arch} controller ready: {path} '
-                f'({self.core.policy.genome_size} genes, task {self.core.task}); '
-                f'input_pairing {pairing}: {rate}')
+                f'{core.policy.arch} controller ready: {path} '
+                f'({core.policy.genome_size} genes, task {core.task}); '
+                f'input_pairing {self.pairing}: {rate}; safe command: '
+                f'{guard.safe_command_name}; efforts within '
+                f'{self.settings.effort_limit_scale:g} x the limits; inactive (not armed)')
+            return SUCCESS
+
+        def on_activate(self, state):
+            problem = self.loop.arm()
+            if problem is not None:
+                return self._refuse('activate', problem)
+            self.problem = None
+            self.state = 'active'
+            self.get_logger().info('armed: the policy drives' + (
+                f' (soft start over {self.settings.soft_start_s:g} s)'
+                if self.pairing == 'realtime' and self.loop.guard.ramp_steps else ''))
+            return SUCCESS
+
+        def on_deactivate(self, state):
+            self.loop.disarm()
+            self.state = 'inactive'
+            if self.pairing == 'realtime':
+                self._publish(self._safe_now())
+            self.get_logger().info('disarmed: sending the safe command')
+            return SUCCESS
+
+        def on_cleanup(self, state):
+            self._release()
+            self.state = 'unconfigured'
+            self.get_logger().info('cleaned up: unconfigured')
+            return SUCCESS
+
+        def on_shutdown(self, state):
+            self._release()
+            self.state = 'finalized'
+            return SUCCESS
+
+        def on_error(self, state):
+            self._release()
+            self.state = 'unconfigured'
+            return SUCCESS
+
+        def _refuse(self, transition: str, problem: str):
+            self.problem = f'{transition} refused: {problem}'
+            self.get_logger().error(self.problem)
+            return FAILURE
+
+        def _release(self):
+            """Zero efforts last (realtime), then the loop's entities go."""
+            if self.loop is None:
+                return
+            if self.pairing == 'realtime':
+                self._publish(self._zeros)
+            if self._timer is not None:
+                self.destroy_timer(self._timer)
+            for subscription in self._per_step_subscriptions:
+                self.destroy_subscription(subscription)
+            self._per_step_subscriptions = ()
+            self.loop, self._timer = None, None
+
+        def destroy_node(self):
+            try:
+                self._release()
+            except Exception:  # noqa: BLE001 - the context may be gone already
+                pass
+            return super().destroy_node()
 
         def lockstep_subscriptions(self):
-            """Exact pairing: the per-step subscriptions, served by
-            :func:`lowg_rover_sim.spin.spin`'s lean lane; real time: none (the control
-            timer sets the pace, the executor serves everything)."""
-            return self._per_step_subscriptions if self.inputs.mode == 'exact' else ()
+            """Exact pairing, configured: the per-step subscriptions, served by
+            :func:`lowg_rover_sim.spin.spin`'s lean lane; else none (real time: the
+            control timer sets the pace, the executor serves everything)."""
+            if self.pairing != 'exact' or self.loop is None:
+                return ()
+            return self._per_step_subscriptions
 
+        # parameters and services
         def _on_set_parameters(self, parameters):
             for parameter in parameters:
                 if parameter.name != 'genome_path':
                     continue
+                if self.loop is None:
+                    try:
+                        load_genome(parameter.value)
+                    except GenomeFileError as error:
+                        return SetParametersResult(successful=False, reason=str(error))
+                    continue
                 problem = self.core.offer_genome(parameter.value)
                 if problem is not None:
                     return SetParametersResult(successful=False, reason=problem)
-                if self.inputs.mode == 'realtime':
+                if self.pairing == 'realtime':
                     self.inputs.restart()
                 self.get_logger().info(f'genome {parameter.value} accepted; it takes over at '
                                        'the next episode start')
             return SetParametersResult(successful=True)
 
+        def _on_rearm(self, request, response):
+            if self.state != 'active' or self.pairing != 'realtime':
+                response.success = False
+                response.message = (f'{self.state}: nothing to re-arm (activate instead)'
+                                    if self.pairing == 'realtime' else
+                                    'exact pairing has no tilt stop')
+                return response
+            problem = self.loop.rearm()
+            response.success = problem is None
+            response.message = problem or 're-armed: the policy drives again (soft start)'
+            self.get_logger().info(response.message if problem is None else
+                                   f'rearm refused: {problem}')
+            return response
+
+        # inputs and the control step
         def _on_joints(self, msg):
             problem = self.inputs.on_joint_state(msg.name, msg.position, msg.velocity,
                                                  stamp_of(msg), time.monotonic())
             if problem is not None:
                 self.get_logger().warn(f'joint state rejected: {problem}',
                                        throttle_duration_sec=WARN_THROTTLE_S)
-            if self.inputs.mode == 'exact':
+            if self.pairing == 'exact':
                 self._on_exact_input()
 
         def _on_imu(self, msg):
@@ -195,7 +371,7 @@ def _make_node_class():
             if problem is not None:
                 self.get_logger().warn(f'IMU sample rejected: {problem}',
                                        throttle_duration_sec=WARN_THROTTLE_S)
-            if self.inputs.mode == 'exact':
+            if self.pairing == 'exact':
                 self._on_exact_input()
 
         def _on_exact_input(self):
@@ -203,42 +379,52 @@ def _make_node_class():
             if step is None:
                 return
             self._rate.step()
-            if step.new_episode:
-                self._start_episode()
-            if step.kind == 'skip':
-                self.get_logger().warn(f'step skipped: {step.reason}',
-                                       throttle_duration_sec=WARN_THROTTLE_S)
+            tick = self.loop.step(step)
+            if tick is None:
+                if step.kind == 'skip' and self.loop.armed:
+                    self.get_logger().warn(f'step skipped: {step.reason}',
+                                           throttle_duration_sec=WARN_THROTTLE_S)
                 return
+            self._announce(tick)
             # which observation this answers, so a lockstep sim can drop a late answer
             self._command_dim.label = f'efforts@{step.stamp[0]}.{step.stamp[1]:09d}'
-            self._publish(array.array('d', self.core.efforts(step.observation).tobytes()))
+            self._publish(array.array('d', tick.efforts.tobytes()))
 
         def _on_control_tick(self):
             now = time.monotonic()
-            step = self.inputs.tick(now)
+            tick = self.loop.tick(now)
             self._rate.step()
-            if step.kind == 'stale':
-                self.get_logger().warn(f'stale input, sending zero efforts: {step.reason}',
+            self._publish(array.array('d', tick.efforts.tobytes()))
+            self.loop.computed(now)
+            if tick.kind in ('stale', 'skip') and self.loop.armed:
+                what = 'stale input' if tick.kind == 'stale' else 'step skipped'
+                self.get_logger().warn(f'{what}, sending the safe command: {tick.reason}',
                                        throttle_duration_sec=WARN_THROTTLE_S)
-                if self._stale_since_s is None:
+                if tick.kind == 'stale' and self._stale_since_s is None:
                     self._stale_since_s = now
-                self._publish(self._zeros)
-            elif step.kind == 'skip':
-                self.get_logger().warn(f'step skipped, sending zero efforts: {step.reason}',
+            elif tick.kind in ('control', 'nonfinite') and self._stale_since_s is not None:
+                waited = now - self._stale_since_s
+                self.get_logger().info(
+                    f'inputs fresh after {waited:.2f} s: control starts' if
+                    self.core.episodes == 1 and not self.inputs.counters.stale_periods
+                    else f'fresh input after {waited:.2f} s without: control resumes '
+                    'with a new episode')
+                self._stale_since_s = None
+            self._announce(tick)
+
+        def _announce(self, tick):
+            if tick.genome_taken is not None:
+                self.get_logger().info(f'new genome in use: {tick.genome_taken}')
+            if tick.new_stop:
+                self.get_logger().error(f'{tick.reason}: sending the safe command until '
+                                        're-armed (deactivate + activate, or ~/rearm)')
+            elif tick.kind == 'nonfinite':
+                self.get_logger().warn(f'{tick.reason}: sent the safe command instead',
                                        throttle_duration_sec=WARN_THROTTLE_S)
-                self._publish(self._zeros)
-            else:
-                if step.new_episode:
-                    self._start_episode()
-                if self._stale_since_s is not None:
-                    waited = now - self._stale_since_s
-                    self.get_logger().info(
-                        f'inputs fresh after {waited:.2f} s: control starts' if
-                        self.core.episodes == 1 and not self.inputs.counters.stale_periods
-                        else f'fresh input after {waited:.2f} s without: control resumes '
-                        'with a new episode')
-                    self._stale_since_s = None
-                self._publish(array.array('d', self.core.efforts(step.observation).tobytes()))
+
+        def _safe_now(self) -> array.array:
+            velocity = self.loop.fresh_velocity(time.monotonic())
+            return array.array('d', self.loop.guard.safe(velocity).tobytes())
 
         def _publish(self, efforts: array.array):
             msg = self._command  # reused: publish() serialises it at once
@@ -249,35 +435,77 @@ def _make_node_class():
                 if rclpy.ok():
                     raise
 
-        def _start_episode(self):
-            taken = self.core.start_episode()
-            if taken is not None:
-                self.get_logger().info(f'new genome in use: {taken}')
-
-        def _publish_diagnostics(self):
-            now = time.monotonic()
-            ok, summary = self.inputs.health(now, self._reported)
-            self._reported = self.inputs.snapshot()
-            values = {
-                'input_pairing': self.inputs.mode,
+        # /diagnostics
+        def _health(self, now: float) -> tuple[int, str, dict]:
+            """(level, message, values) of the control loop now."""
+            values = {'lifecycle_state': self.state, 'input_pairing': self.pairing,
+                      'autostart': self.get_parameter('autostart').value}
+            if self.loop is None:
+                level = DiagnosticStatus.ERROR if self.problem else DiagnosticStatus.OK
+                return level, f'{self.state}: ' + (self.problem or 'configure to load the '
+                                                   'genome'), values
+            guard, inputs = self.loop.guard, self.inputs
+            ok, summary = inputs.health(now, self._reported[0])
+            safety_events = [f'{vars(guard.counters)[key] - self._reported[1][key]} '
+                             f'{key.replace("_", " ")}' for key in ('nonfinite_efforts',)
+                             if vars(guard.counters)[key] > self._reported[1][key]]
+            self._reported = (inputs.snapshot(), vars(guard.counters).copy())
+            level = DiagnosticStatus.OK if ok and not safety_events else DiagnosticStatus.WARN
+            if safety_events:
+                summary = '; '.join([summary] + safety_events)
+            orientation = self.loop.orientation()
+            tilted = None if orientation is None else \
+                tilt_problem(orientation, self.settings.max_tilt_rad)
+            if guard.stopped:
+                level, summary = DiagnosticStatus.ERROR, f'{guard.stop_reason}; re-arm to ' \
+                    'drive again (deactivate + activate, or ~/rearm)'
+            elif self.problem:
+                level, summary = DiagnosticStatus.ERROR, self.problem
+            elif self.state != 'active':
+                summary = 'not armed, ' + ('sending the safe command' if self.pairing ==
+                                           'realtime' else 'no commands') + '; ' + (
+                    summary if not ok else 'inputs fresh' if self.pairing == 'realtime'
+                    else summary)
+                if tilted and self.pairing == 'realtime':
+                    level = max(level, DiagnosticStatus.WARN)
+                    summary += f'; {tilted}: activation would be refused'
+            values.update({
                 'genome': self.core.genome_path,
                 'genome_pending': self.core.genome_pending,
                 'task': self.core.task,
                 'architecture': self.core.policy.arch,
                 'loop_rate_hz': f'{self._rate.report(now):.2f}',
                 'episodes': self.core.episodes,
-            }
-            if self.inputs.mode == 'realtime':
+                'armed': self.loop.armed,
+                'stop': guard.stop_reason or 'none',
+                'safe_command': guard.safe_command_name,
+                'effort_limit_scale': self.settings.effort_limit_scale,
+            })
+            if orientation is not None:
+                roll, pitch = roll_pitch(orientation)
+                values['roll_rad'], values['pitch_rad'] = f'{roll:.4f}', f'{pitch:.4f}'
+            if self.pairing == 'realtime':
+                values['max_tilt_rad'] = self.settings.max_tilt_rad
+                values['soft_start_s'] = self.settings.soft_start_s
+                values['soft_start_fraction'] = f'{guard.ramp_fraction:.3f}'
                 values['control_period_s'] = self.core.spec.control_dt_s
-                for name, age in self.inputs.ages_s(now).items():
+                for name, age in inputs.ages_s(now).items():
                     values[f'{name}_age_s'] = 'none yet' if age is None else f'{age:.4f}'
-                values['max_joint_state_age_s'] = self.inputs.limits.joint_states_s
-                values['max_imu_age_s'] = self.inputs.limits.imu_s
-            values.update(vars(self.inputs.counters))
+                values['max_joint_state_age_s'] = inputs.limits.joint_states_s
+                values['max_imu_age_s'] = inputs.limits.imu_s
+                values.update(self.loop.timing.summary())
+            else:
+                values['tilt_stop'] = values['soft_start'] = 'off (exact pairing)'
+            values.update(vars(inputs.counters))
+            values.update(vars(guard.counters))
+            return level, f'{self.state}: {summary}', values
+
+        def _publish_diagnostics(self):
+            level, message, values = self._health(time.monotonic())
             status = DiagnosticStatus(
-                level=DiagnosticStatus.OK if ok else DiagnosticStatus.WARN,
-                name=f'{self.get_fully_qualified_name()}: control loop',
-                hardware_id=self.core.task, message=summary,
+                level=level, name=f'{self.get_fully_qualified_name()}: control loop',
+                hardware_id=self.core.task if self.loop is not None else '',
+                message=message,
                 values=[KeyValue(key=key, value=str(value)) for key, value in values.items()])
             array_msg = DiagnosticArray(status=[status])
             array_msg.header.stamp = self.get_clock().now().to_msg()
@@ -308,10 +536,12 @@ def main(argv=None) -> int:
     @cli_errors
     def _main():
         parser = argparse.ArgumentParser(
-            prog='lowg-controller', description='The lowg rover controller node (ROS 2): '
+            prog='lowg-controller', description='The lowg rover controller node (ROS 2, '
+            'a managed node: configure, then activate to arm it, or -p autostart:=true): '
             'runs an evolved genome on /joint_states + /imu -> /effort_controller/commands '
             '(parameters: genome_path, input_pairing realtime|exact, max_joint_state_age_s, '
-            'max_imu_age_s; see the README).')
+            'max_imu_age_s, autostart, ' + ', '.join(s.name for s in SETTINGS) +
+            '; see docs/ros.md).')
         parser.add_argument('--genome', default='', help='genome file (.npz); or the '
                             'genome_path parameter')
         args = parser.parse_args(ros_args_stripped(argv))

@@ -21,8 +21,9 @@ put in ``ACTUATED_JOINTS`` order by name (the driver's order is free); a joint m
 a length that does not match, or a NaN/inf value rejects the message (counted). A step
 whose latest message of either input was rejected is skipped (counted): its data never
 reaches the network. In real time, an input whose latest good reading is older than its
-limit (or that never came) is stale: the step is a stale step, and the node sends zero
-efforts; the first step with fresh input again starts a new episode.
+limit (or that never came) is stale: the step is a stale step, and the node sends the
+safe command (:mod:`lowg_snn_controller.safety`); the first step with fresh input again
+starts a new episode.
 """
 from __future__ import annotations
 
@@ -130,7 +131,7 @@ class Step:
     ``kind``: ``'control'`` (compute a command from ``observation``, (35,), first
     starting a new episode if ``new_episode``), ``'skip'`` (no command from this data:
     ``reason`` says which message was bad) or ``'stale'`` (real time: an input is stale or
-    missing, ``reason`` says which and how old; the node sends zero efforts).
+    missing, ``reason`` says which and how old; the node sends the safe command).
     ``stamp``: exact pairing, the pair's header stamp ``(sec, nanosec)``.
     """
 
@@ -215,7 +216,7 @@ class _Inputs:
                    'stale_steps') if now[key] > then[key]]
         stale = self.stale_reason(now_s)
         if stale is not None:
-            return False, f'stale input, sending zero efforts: {stale}'
+            return False, f'stale input, sending the safe command: {stale}'
         if events:
             return False, 'since the last report: ' + ', '.join(events)
         if self.counters.control_steps == then['control_steps']:

@@ -109,5 +109,5 @@ class RoverController:
         return self.spec.action_to_effort(action[0, :1])[0]
 
     def zero_efforts(self) -> np.ndarray:
-        """The safe command: (13,) zero efforts."""
+        """(13,) zero efforts (the safe command with damping off: :mod:`.safety`)."""
         return np.zeros(self.spec.act_dim)

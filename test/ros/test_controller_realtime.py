@@ -156,9 +156,13 @@ def test_realtime_control_from_independent_drivers(tmp_path):
     misfit = save_genome(tmp_path / 'snn.npz', snn.init_genomes(np.random.default_rng(0), 1)[0],
                          snn.description(), 'moon', 0.0)
     log_path = tmp_path / 'controller.log'
+    # armed at start, zero efforts as the safe command and no soft start: this test is
+    # about pairing the inputs (test_controller_lifecycle.py: arming, damping, the ramp)
     controller, log = start_controller(genome, log_path,
                                        '-p', f'max_joint_state_age_s:={MAX_JOINT_AGE_S}',
-                                       '-p', f'max_imu_age_s:={MAX_IMU_AGE_S}')
+                                       '-p', f'max_imu_age_s:={MAX_IMU_AGE_S}',
+                                       '-p', 'autostart:=true', '-p', 'soft_start_s:=0.0',
+                                       '-p', 'safe_damping_nms_per_rad:=0.0')
     probe = Probe('lowg_test_realtime_probe')
     commands, command_times, imu_times, diagnostics = [], [], [], []
     probe.node.create_subscription(
@@ -225,7 +229,7 @@ def test_realtime_control_from_independent_drivers(tmp_path):
     during = [c for t, c in zip(command_times, commands) if zeros_by <= t < gap_end - 0.05]
     assert len(during) > 0.5 * CONTROL_HZ * (gap_end - zeros_by)
     assert all(not c.any() for c in during), 'a command computed from stale IMU data'
-    assert 'stale input, sending zero efforts: /imu is' in text
+    assert 'stale input, sending the safe command: /imu is' in text
     assert 'control resumes with a new episode' in text
 
     # episode 1 (start .. gap): the policy's steps from its initial state, bit for bit,
@@ -253,7 +257,7 @@ def test_realtime_control_from_independent_drivers(tmp_path):
     assert f'new genome in use: {swapped}' in text
     assert 'joint state rejected: joint state lacks rear_right_elbow' in text
     assert 'IMU sample rejected: non-finite IMU angular_velocity' in text
-    assert 'step skipped, sending zero efforts' in text
+    assert 'step skipped, sending the safe command' in text
 
     # /diagnostics: about 1 Hz, what happened, the genome in use
     times = [t for t, _ in diagnostics]
@@ -279,6 +283,11 @@ def test_realtime_control_from_independent_drivers(tmp_path):
     (['-p', 'max_joint_state_age_s:=0.0'], 'max_joint_state_age_s out of range'),
     (['-p', 'max_imu_age_s:=fast'], "expecting type 'DOUBLE'"),
     (['-p', 'input_pairing:=latest'], "input_pairing 'latest': expected one of realtime, exact"),
+    (['-p', 'max_tilt_rad:=0.0'], 'max_tilt_rad out of range'),
+    (['-p', 'soft_start_s:=-1.0'], 'soft_start_s out of range'),
+    (['-p', 'effort_limit_scale:=1.5'], 'effort_limit_scale out of range'),
+    (['-p', 'safe_damping_nms_per_rad:=soft'], "expecting type 'DOUBLE'"),
+    (['-p', 'autostart:=maybe'], "expecting type 'BOOL'"),
 ])
 def test_bad_parameter_refused_in_one_line(tmp_path, args, message):
     genome = write_rnn_genome(tmp_path / 'best.npz', seed=0)
