@@ -45,7 +45,8 @@ evolve: $(STAMP) render-deps
 	$(BIN)/lowg-evolve --config config/evolve_quick.yaml --out runs/moon_snn_de --force
 	$(BIN)/lowg-record --genome runs/moon_snn_de/best.npz --task moon --steps 1000 --seed 0 \
 	  --out runs/moon_snn_de/gait_bag --force
-	$(BIN)/lowg-render --bag runs/moon_snn_de/gait_bag --task moon --out runs/moon_snn_de/gait.mp4 --no-shadows
+	$(BIN)/lowg-render --bag runs/moon_snn_de/gait_bag --task moon --out runs/moon_snn_de/gait.mp4 --no-shadows \
+	  --force
 
 bench: $(STAMP)
 	$(BIN)/lowg-bench --task moon --json

@@ -41,6 +41,8 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 
+from lowg_rover_sim.cli import UserError
+
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 BAG_VERSION = 9
 ODOM_FRAME = 'odom'
@@ -78,7 +80,7 @@ STREAM_QOS = _qos(QosDurability.VOLATILE, 10)
 LATCHED_QOS = _qos(QosDurability.TRANSIENT_LOCAL, 1)
 
 
-class BagError(ValueError):
+class BagError(UserError):
     """A bag that cannot be written or read as a gait bag (one-line message)."""
 
 
@@ -160,14 +162,47 @@ def _fsync_dir(path: Path) -> None:
         pass
 
 
+BAG_FILE_SUFFIXES = ('.mcap', '.db3')
+"""What rosbag2 writes in a bag directory, beside ``metadata.yaml``."""
+
+
+def check_replaceable(out_dir, force: bool) -> None:
+    """Refuse (BagError, one line) to write a bag at ``out_dir`` where something is: only
+    with ``force``, and only over a bag, a directory holding ``metadata.yaml`` and
+    otherwise nothing but ``.mcap`` / ``.db3`` files (what rosbag2 writes); a directory
+    holding anything else, a plain file or a symbolic link is never replaced."""
+    out = Path(out_dir)
+    if not (out.exists() or out.is_symlink()):
+        return
+    if not force:
+        raise BagError(f'{out} exists already; pass --force to replace it')
+    if out.is_symlink() or not out.is_dir():
+        raise BagError(f'{out} is a file, not a bag directory; not replaced (choose another '
+                       '--out)')
+    try:
+        entries = list(out.iterdir())
+    except OSError as error:
+        raise BagError(f'{out}: cannot list it ({error.strerror or error}); not '
+                       'replaced') from None
+    others = sorted(p.name for p in entries
+                    if p.is_symlink() or not p.is_file()
+                    or not (p.name == 'metadata.yaml' or p.suffix in BAG_FILE_SUFFIXES))
+    if others or not (out / 'metadata.yaml').is_file():
+        what = (f'holds {", ".join(others[:3])}{" ..." if len(others) > 3 else ""}'
+                if others else 'has no metadata.yaml')
+        raise BagError(f'{out} is not a bag (it {what}); --force replaces only a bag '
+                       'directory (metadata.yaml and .mcap/.db3 files), choose another --out')
+
+
 def write_gait_bag(out_dir, frames, *, storage: str = 'mcap', robot_description: str = '',
                    force: bool = False) -> Path:
     """Write ``frames`` (a sequence of Telemetry, one per control step) as a rosbag2 bag.
 
     The bag is built in a temporary directory beside ``out_dir`` and renamed into place
     at the end, so ``out_dir`` is either absent or a complete bag. An existing
-    ``out_dir`` is refused (BagError) unless ``force``, which replaces it. Returns the
-    bag's path.
+    ``out_dir`` is refused (BagError) unless ``force``, which replaces it if it is a bag
+    (:func:`check_replaceable`; anything else is refused even then). Returns the bag's
+    path.
     """
     out = Path(out_dir)
     if storage not in STORAGES:
@@ -179,8 +214,7 @@ def write_gait_bag(out_dir, frames, *, storage: str = 'mcap', robot_description:
     times = np.array([f.time_s for f in frames])
     if not (np.all(np.isfinite(times)) and np.all(np.diff(times) > 0)):
         raise BagError('frame times must be finite and strictly increasing')
-    if out.exists() and not force:
-        raise BagError(f'{out} exists already; pass --force to replace it')
+    check_replaceable(out, force)
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f'.{out.name}.', suffix='.tmp'))
     try:
@@ -206,7 +240,8 @@ def write_gait_bag(out_dir, frames, *, storage: str = 'mcap', robot_description:
             with open(child, 'rb') as handle:
                 os.fsync(handle.fileno())
         _fsync_dir(bag_path)
-        if out.exists():  # force: swap the old bag out, the new one in, then drop the old
+        if out.exists() or out.is_symlink():  # force: swap the old bag out, the new one
+            check_replaceable(out, force)      # in, then drop the old (still a bag?)
             trash = staging / '.replaced'
             os.replace(out, trash)
         os.replace(bag_path, out)

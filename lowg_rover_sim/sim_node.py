@@ -35,7 +35,11 @@ the state they describe (0 at each episode start). ``/imu``:
 Subscribes ``/effort_controller/commands`` (std_msgs/Float64MultiArray, 13 efforts in N m
 in ``ACTUATED_JOINTS`` order). As ros2_controllers' forward command controller does, a
 command of the wrong length or with non-finite values is dropped, counted
-(``dropped_commands``) and warned about (throttled); no message crashes the node.
+(``dropped_commands``) and warned about (throttled); no message crashes the node. A
+finite effort beyond the spec's limit (60 N m legs, 10 N m wheel by default) is clamped
+to it (:func:`lowg_rover_sim.efforts.clamp_to_limits`, the headless env's rule), counted
+(``clamped_efforts``, values) and warned about (throttled): what is applied, costed in the
+reward and echoed on ``/joint_states.effort`` is the clamped effort.
 
 Services (std_srvs): ``~/reset`` (Trigger: a new episode from the ``episode_seed``
 parameter; the reply's message is ``episode <id> seed <seed>``), ``~/pause`` (SetBool:
@@ -128,6 +132,7 @@ def _make_node_class():
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
     from std_srvs.srv import SetBool, Trigger
 
+    from lowg_rover_sim.efforts import clamp_to_limits
     from lowg_rover_sim.resources import resource_path
     from lowg_rover_sim.sim_loop import SimLoop
     from lowg_rover_sim.spec import (
@@ -241,6 +246,7 @@ def _make_node_class():
                 command_timeout_s=float(self.get_parameter('command_timeout_s').value))
             self.add_post_set_parameters_callback(self._parameters_changed)
             self.dropped_commands = 0
+            self.clamped_efforts = 0
             self._timer = None
             if self.get_parameter('autostart').value:
                 self._publish(self.loop.start())
@@ -397,6 +403,12 @@ def _make_node_class():
                     f'dropped a command on {self._command_topic}: {problem} '
                     f'({self.dropped_commands} dropped so far)', throttle_duration_sec=1.0)
                 return
+            data, clamped = clamp_to_limits(data, self.task.effort_limits)
+            if clamped:
+                self.clamped_efforts += clamped
+                self.get_logger().warn(
+                    f'clamped {clamped} effort(s) on {self._command_topic} to the limits '
+                    f'({self.clamped_efforts} clamped so far)', throttle_duration_sec=1.0)
             loop = self.loop
             tripped, ignored = loop.watchdog_tripped, loop.ignored_commands
             if self.mode == 'realtime':

@@ -13,6 +13,14 @@ row with a non-finite value never reaches the physics: that episode ends as a fa
 (``info['failure']``) with reward 0. A MuJoCo instability (its automatic reset after a
 NaN/Inf/huge state, seen as the clock going back, or a non-finite state) ends the
 episode the same way.
+
+Limits (the rover's tasks): a finite action beyond [-1, 1] (``step``) or effort beyond
+the spec's ``effort_limits`` (``step_efforts``) is clamped to the limit and counted in
+``clamped_values`` (:func:`lowg_rover_sim.efforts.clamp_to_limits`, the rule the sim node
+shares), so the physics, the energy term and the reported effort all see the clamped
+value; values within the limits pass untouched, bit for bit. The Gymnasium benchmarks
+keep Gymnasium's semantics (MuJoCo clamps ``ctrl`` to its range, the control cost sees
+the action as given).
 """
 import os
 
@@ -21,6 +29,7 @@ from gymnasium.vector import AutoresetMode
 import mujoco
 import numpy as np
 
+from lowg_rover_sim.efforts import clamp_to_limits
 from lowg_rover_sim.physics import BatchPhysics, ThreadedPhysics
 from lowg_rover_sim.tasks import finite_rows, make_task, RoverTask, StepBuffers, Task
 
@@ -96,6 +105,9 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         self._done = np.ones(self.num_envs, dtype=bool)
         self._pending_reset = np.zeros(self.num_envs, dtype=bool)
         self._step_time_s = float(self.model.opt.timestep) * task.frame_skip
+        self._clamps = isinstance(task, RoverTask)  # the limits rule: see the module
+        self.clamped_values = 0
+        """Finite actions or efforts clamped to their limits so far (rover tasks)."""
 
     # -- physics -------------------------------------------------------------------------
     def _run_physics(self, mask: np.ndarray, efforts: np.ndarray) -> None:
@@ -152,21 +164,25 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
 
     def step(self, actions):
         """Step every live environment by one control step with ``actions`` in [-1, 1]."""
-        actions = self._checked(actions, 'action')
+        actions = self._checked(actions, 'action', 1.0)
         return self._step(actions, self.task.action_to_effort(actions))
 
     def step_efforts(self, efforts):
         """Step with motor commands (``ctrl`` units: N m for the rover), as the ROS sim node
-        receives them; the energy term sees ``effort_to_action(efforts)``."""
-        efforts = self._checked(efforts, 'effort')
+        receives them, clamped to ``effort_limits`` (rover tasks); the energy term sees
+        ``effort_to_action(efforts)`` of the clamped efforts."""
+        efforts = self._checked(efforts, 'effort', self.task.effort_limits)
         return self._step(self.task.effort_to_action(efforts), efforts)
 
-    def _checked(self, values, what):
+    def _checked(self, values, what, limits):
         values = np.asarray(values, dtype=np.float64)
         expected = (self.num_envs, self.task.act_dim)
         if values.shape != expected:
             raise ValueError(f'{what} batch has shape {values.shape}, expected {expected} '
                              f'(num_envs, action size of task {self.task.name!r})')
+        if self._clamps:  # within the limits: the same array, the same bits
+            values, clamped = clamp_to_limits(values, limits)
+            self.clamped_values += clamped
         return values
 
     def _step(self, actions, efforts):

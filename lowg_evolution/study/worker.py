@@ -8,7 +8,9 @@ no orphan writing into the run directory), takes the run directory's lock
 to start ``lowg-evolve``: ``--resume`` when the directory has a checkpoint, ``--force``
 when it holds only the settings of a run killed before its first generation, nothing in an
 empty directory. Its stderr (the progress bar, the one-line error) is also appended to
-``FILE``, from which the study reports a failed run's error.
+``FILE``, from which the study reports a failed run's error. ``lowg-evolve`` then takes
+its own lock in the same directory (``.lowg-evolve.lock``, :mod:`lowg_evolution.run_lock`):
+another file, so the two locks are independent and this process never waits on itself.
 
 With ``lowg-study run --ray``, :func:`run_here` is the body of a run's Ray task: it starts
 this same worker as a child of the Ray worker process (which it then dies with).

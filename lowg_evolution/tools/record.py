@@ -3,6 +3,10 @@
     lowg-record --genome best.npz --task moon --steps 1000 --seed 0 --out gait_bag
                 [--storage mcap|sqlite3] [--force]
 
+``--force`` replaces an existing ``--out`` only if it is a bag (a directory holding
+``metadata.yaml`` and nothing but ``.mcap`` / ``.db3`` files, what rosbag2 writes); a
+directory holding anything else, or a plain file, is refused in one line.
+
 The gait runs in a one-environment vector env (``make_vec(task, 1, autoreset=False)``,
 ``reset(seed=[seed])``) driven by the genome's policy, exactly as headless evaluation
 runs it; the motors get ``task.action_to_effort(action)``. Recording stops after
@@ -20,7 +24,7 @@ import sys
 
 import numpy as np
 
-from lowg_rover_sim.bag import STORAGES, write_gait_bag
+from lowg_rover_sim.bag import check_replaceable, STORAGES, write_gait_bag
 from lowg_rover_sim.cli import cli_errors, ros_args_stripped, UserError
 from lowg_rover_sim.resources import resource_path
 from lowg_rover_sim.tasks import ROVER_TASKS, TASKS, VARIANT_TASKS
@@ -122,13 +126,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--out', required=True, help='bag directory to create')
     parser.add_argument('--storage', choices=tuple(STORAGES), default='mcap',
                         help='rosbag2 storage (default mcap)')
-    parser.add_argument('--force', action='store_true', help='replace an existing --out')
+    parser.add_argument('--force', action='store_true',
+                        help='replace an existing --out, if it is a bag (a directory of '
+                        'metadata.yaml and .mcap/.db3 files); anything else is refused')
     return parser
 
 
 @cli_errors
 def main(argv=None) -> int:
     args = build_parser().parse_args(ros_args_stripped(argv))
+    check_replaceable(args.out, args.force)  # before the gait runs, and again at the end
     record, policy, task = load_genome_for_task(args.genome, args.task)
     if task != record.task:
         print(f'lowg-record: note: genome was evolved on {record.task!r}, running it on '

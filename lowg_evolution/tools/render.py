@@ -2,6 +2,7 @@
 
     lowg-render --genome best.npz --task moon --out gait.mp4 [--steps N --seed S]
     lowg-render --bag gait_bag --task moon --out gait.gif [--width W --height H --fps F]
+                [--force]
 
 From a genome the gait is run headless exactly as ``lowg-record`` runs it; from a bag the
 recorded states are replayed (``qpos_from_telemetry`` + ``mj_forward`` per frame, no
@@ -10,7 +11,10 @@ one (the rover: a side view tracking the centre of mass), else a tracking free c
 the task's main body. For the rover the floor gets a checker texture so that motion shows.
 
 Output by extension: ``.mp4`` (H.264 through imageio-ffmpeg) or ``.gif``; the file is
-written beside its target and renamed into place. One frame is taken every
+written beside its target and renamed into place, with the user's usual permissions
+(``0666 & ~umask``). An existing ``--out`` is replaced only with ``--force`` (and never a
+directory); without it the command ends in one line before rendering, and a file that
+appears there while it renders is not overwritten either. One frame is taken every
 ``round(control rate / fps)`` control steps and the video plays in real time.
 
 OpenGL: rendering is offscreen through ``MUJOCO_GL`` (``egl`` by default, then
@@ -115,18 +119,44 @@ def _camera(model, main_body: int):
     return camera
 
 
-class _VideoWriter:
-    """Frames to a temporary file beside ``out`` (same extension), renamed on close."""
+def _umask() -> int:
+    """This process's umask (read without changing it where Linux says it)."""
+    try:
+        with open('/proc/self/status', encoding='ascii') as status:
+            for line in status:
+                if line.startswith('Umask:'):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
-    def __init__(self, out: Path, fps: float):
+
+def check_video_out(out: Path, force: bool) -> None:
+    """Refuse (UserError, one line) an ``out`` that exists, unless ``force`` and it is a
+    file (a directory is never replaced)."""
+    out = Path(out)
+    if out.is_dir():
+        raise UserError(f'--out {out} is a directory, expected a video file')
+    if (out.exists() or out.is_symlink()) and not force:
+        raise UserError(f'--out {out} exists already; pass --force to overwrite it')
+
+
+class _VideoWriter:
+    """Frames to a temporary file beside ``out`` (same extension), renamed on close;
+    without ``force`` an ``out`` that exists by then is left alone (UserError)."""
+
+    def __init__(self, out: Path, fps: float, force: bool = False):
         import imageio.v2 as iio
 
-        self.out, self.fps, self.count = out, fps, 0
+        self.out, self.fps, self.count, self.force = out, fps, 0, force
         out.parent.mkdir(parents=True, exist_ok=True)
         handle = tempfile.NamedTemporaryFile(dir=out.parent, prefix=f'.{out.name}.',
                                              suffix=out.suffix, delete=False)
         handle.close()
         self.tmp = Path(handle.name)
+        os.chmod(self.tmp, 0o666 & ~_umask())  # mkstemp's 0600 is not the user's usual
         self.gif_frames = []
         self.writer = None
         if out.suffix == '.mp4':
@@ -149,7 +179,23 @@ class _VideoWriter:
 
             iio3.imwrite(self.tmp, np.stack(self.gif_frames), extension='.gif',
                          duration=1000.0 / self.fps, loop=0)
-        os.replace(self.tmp, self.out)
+        if self.force:
+            os.replace(self.tmp, self.out)
+            return self.out
+        try:  # no clobbering: a link fails where the name is taken
+            os.link(self.tmp, self.out)
+        except FileExistsError:
+            self.tmp.unlink(missing_ok=True)
+            raise UserError(f'--out {self.out} appeared while rendering; not overwritten '
+                            '(pass --force to overwrite it)') from None
+        except OSError:  # no hard links on this file system: check, then rename
+            if self.out.exists() or self.out.is_symlink():
+                self.tmp.unlink(missing_ok=True)
+                raise UserError(f'--out {self.out} appeared while rendering; not '
+                                'overwritten (pass --force to overwrite it)') from None
+            os.replace(self.tmp, self.out)
+            return self.out
+        self.tmp.unlink(missing_ok=True)
         return self.out
 
     def abort(self) -> None:
@@ -162,8 +208,9 @@ class _VideoWriter:
 
 
 def render_qpos(task, qpos_frames, out, *, width: int = 640, height: int = 480,
-                fps: float | None = None, shadows: bool = True) -> dict:
-    """Render the (T, nq) states ``qpos_frames`` of ``task`` to ``out`` (.mp4 or .gif).
+                fps: float | None = None, shadows: bool = True, force: bool = False) -> dict:
+    """Render the (T, nq) states ``qpos_frames`` of ``task`` to ``out`` (.mp4 or .gif);
+    an existing ``out`` is overwritten only with ``force``.
 
     Returns {'path', 'frames', 'fps', 'stride'}. Raises UserError for bad arguments.
     """
@@ -171,6 +218,7 @@ def render_qpos(task, qpos_frames, out, *, width: int = 640, height: int = 480,
     if out.suffix not in VIDEO_EXTENSIONS:
         raise UserError(f'--out {out}: unknown video type {out.suffix!r}, expected '
                         f'{" or ".join(VIDEO_EXTENSIONS)}')
+    check_video_out(out, force)
     if width < 16 or height < 16 or width % 2 or height % 2:
         raise UserError(f'--width/--height must be even and >= 16, got {width}x{height}')
     qpos_frames = np.asarray(qpos_frames, dtype=np.float64)
@@ -191,7 +239,7 @@ def render_qpos(task, qpos_frames, out, *, width: int = 640, height: int = 480,
     flags = renderer.scene.flags
     flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False  # nothing reflects; a costly pass
     flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(shadows)
-    writer = _VideoWriter(out, rate / stride)
+    writer = _VideoWriter(out, rate / stride, force)
     try:
         for qpos in qpos_frames[::stride]:
             data.qpos[:] = qpos
@@ -242,6 +290,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--task', choices=TASKS, default=None,
                         help="task (default: the genome's task; required with --bag)")
     parser.add_argument('--out', required=True, help='video file to write (.mp4 or .gif)')
+    parser.add_argument('--force', action='store_true',
+                        help='overwrite an existing --out (else it is refused)')
     parser.add_argument('--width', type=int, default=640, help='pixels (default 640)')
     parser.add_argument('--height', type=int, default=480, help='pixels (default 480)')
     parser.add_argument('--fps', type=float, default=None,
@@ -290,6 +340,7 @@ def main(argv=None) -> int:
     if out.suffix not in VIDEO_EXTENSIONS:
         raise UserError(f'--out {out}: unknown video type {out.suffix!r}, expected '
                         f'{" or ".join(VIDEO_EXTENSIONS)}')
+    check_video_out(out, args.force)  # before any work
     rerun = _ensure_gl(argv)
     if rerun is not None:
         return rerun
@@ -310,7 +361,7 @@ def main(argv=None) -> int:
     if not len(qpos):
         raise UserError(f'{source}: no state to render')
     done = render_qpos(task, qpos, out, width=args.width, height=args.height, fps=args.fps,
-                       shadows=not args.no_shadows)
+                       shadows=not args.no_shadows, force=args.force)
     print(f'rendered {done["frames"]} frames ({len(qpos)} steps, every {done["stride"]}, '
           f'{done["fps"]:g} fps, {args.width}x{args.height}, {active_gl_backend() or "gl"}) '
           f'of {task.name} from {source} -> {done["path"]}')
