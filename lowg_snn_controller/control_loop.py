@@ -84,8 +84,7 @@ class RealtimeLoop(_Loop):
                  config: SafetyConfig | None = None):
         super().__init__(core, config, ramp=True)
         self.inputs = inputs
-        dt = core.spec.control_dt_s
-        self.timing = LoopTiming(dt, max(2, round(self.config.timing_window_s / dt)))
+        self.timing = LoopTiming(core.spec.control_dt_s, self.config.timing_window_s)
         self._nonfinite_restart = False
 
     def fresh_velocity(self, now_s: float):

@@ -493,7 +493,7 @@ def _make_node_class():
                     values[f'{name}_age_s'] = 'none yet' if age is None else f'{age:.4f}'
                 values['max_joint_state_age_s'] = inputs.limits.joint_states_s
                 values['max_imu_age_s'] = inputs.limits.imu_s
-                values.update(self.loop.timing.summary())
+                values.update(self.loop.timing.summary(now))
             else:
                 values['tilt_stop'] = values['soft_start'] = 'off (exact pairing)'
             values.update(vars(inputs.counters))

@@ -80,8 +80,7 @@ SETTINGS = (
             "every published effort is clipped to this fraction of the rover's effort "
             'limits (1: the limits themselves)'),
     Setting('timing_window_s', 10.0, 1.0, 3600.0,
-            'realtime: the window (s of control steps) of the loop timing statistics '
-            'on /diagnostics'),
+            'realtime: the window (s) of the loop timing statistics on /diagnostics'),
 )
 """The safety settings, in declaration order (the node's parameters of the same names)."""
 
@@ -256,21 +255,21 @@ class SafetyGuard:
 
 
 class _Ring:
-    """The last ``size`` float values."""
+    """The last ``size`` (time, value) pairs."""
 
     def __init__(self, size: int):
+        self.times = np.full(size, np.nan)  # never in a window
         self.values = np.zeros(size)
         self.count = 0
 
-    def add(self, value: float) -> None:
-        self.values[self.count % self.values.size] = value
+    def add(self, time_s: float, value: float) -> None:
+        i = self.count % self.values.size
+        self.times[i], self.values[i] = time_s, value
         self.count += 1
 
-    def window(self) -> np.ndarray:
-        return self.values[:min(self.count, self.values.size)]
-
-    def clear(self) -> None:
-        self.count = 0
+    def since(self, start_s: float) -> np.ndarray:
+        """The values added at or after ``start_s``."""
+        return self.values[self.times >= start_s]
 
 
 def _ms(value: float) -> str:
@@ -278,21 +277,23 @@ def _ms(value: float) -> str:
 
 
 class LoopTiming:
-    """The control loop's timing over the last ``window_steps`` steps: the period between
+    """The control loop's timing over the last ``window_s`` seconds: the period between
     consecutive steps (its mean, median, 99th percentile and worst deviation from
     ``period_s``), missed deadlines (a period of ``p`` nominal periods counts
     ``round(p) - 1``: steps that came more than half a period late or not at all, as a
     timer that keeps to its grid skips them), the inputs' ages at the moment of the step
-    and the time a step took. Totals since the start as well."""
+    and the time a step took. Totals since the start as well. A period belongs to the
+    window of the step that ends it."""
 
-    def __init__(self, period_s: float, window_steps: int):
-        if not period_s > 0 or window_steps < 2:
-            raise ValueError(f'period {period_s!r} s / window {window_steps!r} steps')
+    def __init__(self, period_s: float, window_s: float):
+        if not period_s > 0 or not window_s >= period_s:
+            raise ValueError(f'period {period_s!r} s / window {window_s!r} s')
         self.period_s = float(period_s)
-        self.window_steps = int(window_steps)
-        self._periods = _Ring(self.window_steps)
-        self._ages = {'joint_states': _Ring(self.window_steps), 'imu': _Ring(self.window_steps)}
-        self._compute = _Ring(self.window_steps)
+        self.window_s = float(window_s)
+        size = int(math.ceil(1.1 * window_s / period_s)) + 2  # steps never come faster
+        self._periods = _Ring(size)
+        self._ages = {'joint_states': _Ring(size), 'imu': _Ring(size)}
+        self._compute = _Ring(size)
         self._last_s: float | None = None
         self.steps = 0
         self.missed_total = 0
@@ -303,7 +304,7 @@ class LoopTiming:
         then (None: none yet, not recorded)."""
         if self._last_s is not None:
             period = now_s - self._last_s
-            self._periods.add(period)
+            self._periods.add(now_s, period)
             self.missed_total += max(0, round(period / self.period_s) - 1)
             self.worst_deviation_total_s = max(self.worst_deviation_total_s,
                                                abs(period - self.period_s))
@@ -311,16 +312,20 @@ class LoopTiming:
         self.steps += 1
         for name, age in (ages_s or {}).items():
             if age is not None and name in self._ages:
-                self._ages[name].add(age)
+                self._ages[name].add(now_s, age)
 
     def computed(self, seconds: float) -> None:
         """The step that began last took ``seconds`` (input to publish)."""
-        self._compute.add(seconds)
+        self._compute.add(self._last_s if self._last_s is not None else 0.0, seconds)
 
-    def summary(self) -> dict[str, object]:
-        """The figures, as ``/diagnostics`` reports them (ms, counts)."""
-        periods = self._periods.window()
-        out: dict[str, object] = {'timing_window_steps': periods.size,
+    def summary(self, now_s: float | None = None) -> dict[str, object]:
+        """The figures over the window that ends at ``now_s`` (default: the last step),
+        as ``/diagnostics`` reports them (ms, counts)."""
+        end = self._last_s if now_s is None else now_s
+        start = -np.inf if end is None else end - self.window_s
+        periods = self._periods.since(start)
+        out: dict[str, object] = {'timing_window_s': self.window_s,
+                                  'timing_window_periods': periods.size,
                                   'nominal_period_ms': _ms(self.period_s)}
         if periods.size:
             deviation = np.abs(periods - self.period_s)
@@ -340,7 +345,7 @@ class LoopTiming:
         out['period_worst_deviation_total_ms'] = _ms(self.worst_deviation_total_s) \
             if self.steps > 1 else 'none yet'
         for name, ring in (*self._ages.items(), ('step_compute', self._compute)):
-            values = ring.window()
+            values = ring.since(start)
             prefix = f'{name}_age' if name != 'step_compute' else name
             if values.size:
                 out[f'{prefix}_p50_ms'] = _ms(np.percentile(values, 50))

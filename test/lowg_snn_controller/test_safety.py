@@ -151,17 +151,17 @@ def test_non_finite_efforts_are_never_sent():
 
 
 def test_loop_timing_figures():
-    timing = LoopTiming(0.02, window_steps=100)
+    timing = LoopTiming(0.02, window_s=2.5)
     assert timing.summary()['period_mean_ms'] == 'none yet'
-    t = 0.0
-    periods = [0.02] * 90 + [0.021] * 5 + [0.041, 0.062, 0.015, 0.025, 0.02]
+    t = 100.0
+    periods = [0.02] * 90 + [0.021] * 5 + [0.041, 0.062, 0.015, 0.025, 0.02]  # 2.059 s
     timing.tick(t, {'joint_states': 0.004, 'imu': None})
     for p in periods:
         t += p
         timing.tick(t, {'joint_states': 0.004, 'imu': 0.001})
         timing.computed(0.0005)
     figures = timing.summary()
-    assert figures['timing_window_steps'] == 100
+    assert figures['timing_window_periods'] == 100 and figures['timing_window_s'] == 2.5
     assert figures['period_mean_ms'] == f'{np.mean(periods) * 1e3:.3f}'
     assert figures['period_p50_ms'] == '20.000'
     assert figures['period_worst_deviation_ms'] == '42.000'
@@ -170,13 +170,21 @@ def test_loop_timing_figures():
     assert figures['joint_states_age_max_ms'] == '4.000'
     assert figures['imu_age_p50_ms'] == '1.000'
     assert figures['step_compute_p99_ms'] == '0.500'
-    for _ in range(100):  # the window moves on; the totals stay
+    for _ in range(130):  # 2.6 s on: the window has moved past them; the totals stay
         t += 0.02
         timing.tick(t)
     figures = timing.summary()
+    assert figures['timing_window_periods'] in (125, 126)  # 2.5 s of 20 ms periods
     assert figures['missed_deadlines'] == 0 and figures['missed_deadlines_total'] == 3
     assert figures['period_worst_deviation_ms'] == '0.000'
     assert figures['period_worst_deviation_total_ms'] == '42.000'
+    assert figures['joint_states_age_max_ms'] == 'none yet'  # none recorded in the window
+    # a window in time, not in steps: a stalled loop's gap is in it
+    t += 0.5
+    timing.tick(t)
+    assert timing.summary(t + 0.01)['missed_deadlines'] == 24
+    with pytest.raises(ValueError):
+        LoopTiming(0.02, 0.01)
 
 
 # the loops, with a real genome and the controller's core

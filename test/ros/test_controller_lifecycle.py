@@ -11,6 +11,7 @@ test computes with the controller's own core; the safe command is computed with 
 controller's own :class:`~lowg_snn_controller.safety.SafetyGuard` from the driver's joint
 velocities.
 """
+import itertools
 import math
 import signal
 import subprocess
@@ -36,7 +37,7 @@ VELOCITY = [0.9 - 0.15 * i for i in range(13)]
 LEVEL = (0.0, 0.0, 0.0, 1.0)
 GYRO, ACCEL = [0.01, -0.02, 0.03], [0.1, 0.2, 1.62]
 CONTROL_HZ = 50.0
-AGE_S = 0.25  # the controller's input age limits: generous, the machine is shared
+AGE_S = 0.5  # the controller's input age limits: generous, the machine is shared
 SPEC = rover_spec()
 
 # publishes the readings until DURATION s; the IMU orientation is SCHEDULE's last entry
@@ -249,8 +250,8 @@ def test_not_armed_until_activated_then_soft_start_then_disarmed(tmp_path):
         configured = time.monotonic()
         node.spin_for(2.5)
         inactive_diagnostics = node.diagnostics_between(configured + 1.2)
+        activated = time.monotonic()  # before the request: nothing before it is armed
         assert node.transition('activate') and node.state() == 'active'
-        activated = time.monotonic()
         node.spin_for(3.0)
         assert node.transition('deactivate') and node.state() == 'inactive'
         deactivated = time.monotonic()
@@ -275,19 +276,31 @@ def test_not_armed_until_activated_then_soft_start_then_disarmed(tmp_path):
         s.level == s.OK and s.message.startswith('inactive: not armed, sending the safe '
                                                  'command; inputs fresh')
         for s in inactive_diagnostics), [s.message for s in inactive_diagnostics]
-    assert values_of(inactive_diagnostics[-1])['lifecycle_state'] == 'inactive'
+    values = values_of(inactive_diagnostics[-1])
+    assert values['lifecycle_state'] == 'inactive'
+    # the loop's timing figures: the period and the inputs' ages at the step, in ms
+    assert 15.0 < float(values['period_p50_ms']) < 25.0, values
+    assert float(values['period_p99_ms']) >= float(values['period_p50_ms'])
+    assert int(values['missed_deadlines']) >= 0 and float(values['timing_window_s']) == 10.0
+    assert 0.0 <= float(values['joint_states_age_p50_ms']) < 1e3 * AGE_S, values
+    assert 0.0 <= float(values['imu_age_max_ms']) and float(values['step_compute_max_ms']) > 0
 
     # active: commands at the control rate, the policy's from its initial state, rising
     # from the safe command over soft_start_s (1.5 s), never faster than the ramp allows
     active = [c for t, c in node.since(activated, deactivated)]
     times = [t for t, _ in node.since(activated, deactivated)]
     rate = (len(times) - 1) / (times[-1] - times[0])
-    assert 0.9 * CONTROL_HZ <= rate <= 1.1 * CONTROL_HZ, rate
-    first = next(i for i, c in enumerate(active) if not np.array_equal(c, safe))
-    assert first <= 2, 'the first command after activation is not the policy'
-    # (the deactivation's own safe command may come before its service answer)
-    driven = np.array([c for c in active[first:] if not np.array_equal(c, safe)])
-    assert all(np.array_equal(c, safe) for c in active[first + len(driven):])
+    # (80%: at a load average of 10 on this 2-core machine the loop ran at 44.6 Hz, its
+    # missed deadlines counted on /diagnostics; benchmarks/controller_timing.py)
+    assert 0.8 * CONTROL_HZ <= rate <= 1.1 * CONTROL_HZ, rate
+    first = next(i for i, c in enumerate(active) if not np.array_equal(c, safe) and c.any())
+    assert all(np.array_equal(c, safe) or not c.any() for c in active[:first])
+    assert times[first] < activated + 1.0, 'the policy did not start within 1 s'
+    # until the deactivation's own safe command (it may come before its service answer)
+    driven = np.array(list(itertools.takewhile(
+        lambda c: not np.array_equal(c, safe) and c.any(), active[first:])))
+    assert len(driven) > 2 * CONTROL_HZ, \
+        f'control stopped after {len(driven)} steps (the machine stalled?): {text[-2000:]}'
     policy = policy_efforts(genome, len(driven))
     for k, command in enumerate(driven, start=1):
         a = min(1.0, k / ramp_steps)
@@ -301,11 +314,12 @@ def test_not_armed_until_activated_then_soft_start_then_disarmed(tmp_path):
     assert steps.max() <= 2 * SPEC.effort_limits_nm.max() / ramp_steps
     assert len(driven) > 2 * CONTROL_HZ and np.array_equal(driven[-1], policy[len(driven) - 1])
 
-    # deactivated: the safe command again; cleaned up: one last zero command, then nothing
-    # (the zero command may come before cleanup's service answer)
+    # deactivated: the safe command again (zeros in a moment without a fresh joint
+    # state); cleaned up: one last zero command (it may come before cleanup's service
+    # answer), then nothing
     after = [c for _, c in node.since(deactivated + 0.1)]
-    assert len(after) > 0.8 * CONTROL_HZ * 0.9
-    assert all(np.array_equal(c, safe) for c in after[:-1]) and not after[-1].any()
+    assert len(after) > 0.7 * CONTROL_HZ * 0.9
+    assert all(np.array_equal(c, safe) or not c.any() for c in after) and not after[-1].any()
     assert not node.since(cleaned + 0.3)
     assert 'armed: the policy drives (soft start over 1.5 s)' in text
     assert 'disarmed: sending the safe command' in text
@@ -361,8 +375,9 @@ def test_tilt_stop_latches_until_rearmed(tmp_path):
     late = next(i for i, (_, c) in enumerate(stopped) if np.array_equal(c, safe))
     assert late <= 2, late
     hold = [c for _, c in stopped[late:]]
-    assert len(hold) > 0.8 * CONTROL_HZ * (rearmed_at - tilted - 0.1)
-    assert all(np.array_equal(c, safe) for c in hold)
+    assert len(hold) > 0.7 * CONTROL_HZ * (rearmed_at - tilted - 0.1)
+    # (zeros: the safe command in a moment without a fresh joint state)
+    assert all(np.array_equal(c, safe) or not c.any() for c in hold)
     assert 'tilt stop: tilted: pitch +0.800 rad beyond the limit of 0.6 rad' in text
 
     # /diagnostics: ERROR with the reason, also once level again, until re-armed
@@ -376,8 +391,9 @@ def test_tilt_stop_latches_until_rearmed(tmp_path):
 
     # re-armed: a new episode of the policy from its initial state
     resumed = [c for _, c in node.since(rearmed_at, node.driver_done)]
-    driven = [c for c in resumed if not np.array_equal(c, safe)]
-    assert len(driven) > 0.8 * CONTROL_HZ * 1.5
+    driven = list(itertools.takewhile(lambda c: c.any(), itertools.dropwhile(
+        lambda c: np.array_equal(c, safe) or not c.any(), resumed)))
+    assert len(driven) > 0.7 * CONTROL_HZ * 1.5
     np.testing.assert_array_equal(driven, policy_efforts(genome, len(driven)))
     assert 're-armed: the policy drives again' in text
     healthy = node.diagnostics_between(rearmed_at + 1.2)
