@@ -28,13 +28,15 @@ fitness:
   thesis:
     description: >-
       Calibrated to the landscape the thesis describes (4.5.2, Figs 26 and 31; it gives
-      no constants): standing earns nothing (no survival reward) and motion costs ten
-      times the default energy weight, so the random initial populations of every
-      architecture have negative median fitness on Mars, the Moon and Ceres, the spiking
-      networks' the least negative, and only progress scores positive. A zero command
-      scores about 0 (it slides back a few mm): below any rover that advances. Measured
-      medians: docs/fitness.md.
-    reward: {energy_weight_earth: 5.0, survival_reward: 0.0}
+      no constants): the legs have no passive stiffness, so standing takes active
+      control of the motors and costs energy (ten times the default energy weight); a
+      fall costs 100 and ends the episode; a survival reward of 0.2 per step pays for
+      holding up. Random initial populations of every architecture then have negative
+      median fitness on Mars, the Moon and Ceres, the spiking networks' the least
+      negative, and a zero command falls and scores about -75 to -96. Measured:
+      docs/fitness.md.
+    reward: {energy_weight_earth: 5.0, survival_reward: 0.2, fall_cost: 100.0}
+    rover: {leg_stiffness_nm_per_rad: 0.0}
   walk:
     description: >-
       A fitness for gaits (thesis 3.2's two-step idea, Appendix B): distance pays (100

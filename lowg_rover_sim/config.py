@@ -97,11 +97,15 @@ class RewardConfig:
     """Contact force (N) above which an impact costs, at 9.81 m/s^2 (scales with gravity)."""
     survival_reward: float = 1.0
     """Reward per control step survived."""
+    fall_cost: float = 0.0
+    """Cost of a fall: charged once, at the step the body or the wheel touches the ground
+    (the episode's end), not scaled with gravity; 0: a fall only ends the episode."""
 
     def __post_init__(self):
         check_types(self)
         check_at_least(self, 0.0, 'forward_weight', 'energy_weight_earth',
-                       'impact_weight_earth', 'impact_threshold_n_earth', 'survival_reward')
+                       'impact_weight_earth', 'impact_threshold_n_earth', 'survival_reward',
+                       'fall_cost')
 
 
 @dataclass(frozen=True)

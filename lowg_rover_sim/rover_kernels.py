@@ -50,11 +50,12 @@ def numpy_row_sum(row):
 @numba.njit(cache=True, nogil=True, boundscheck=False)
 def rover_step_outputs(qpos, qvel, sensordata, sensor_max, x_before, actions, dt_s,
                        forward_weight, energy_weight, impact_weight, impact_threshold_n,
-                       survival_reward, limb_touch, body_touch, wheel_touch,
+                       survival_reward, fall_cost, limb_touch, body_touch, wheel_touch,
                        obs_qpos, obs_qvel, obs_sensors, terms, touched, finite, obs,
                        x_velocity):
     """Fill, per row: ``terms`` (4, N) forward, energy (actions summed pairwise, as NumPy
-    does on C-ordered rows), impact (limbs summed left to right), survive; ``touched``;
+    does on C-ordered rows), impact (limbs summed left to right), survive (``0.0 -
+    fall_cost`` at the step the body or the wheel touches: +0.0 with no cost); ``touched``;
     ``finite`` (qpos and qvel sums finite); ``obs`` (N, 35) from the qpos, qvel and
     sensordata addresses ``obs_*``; ``x_velocity`` (m/s). See ``RoverTask.reward``."""
     n_limbs, n_act = limb_touch.size, actions.shape[1]
@@ -75,7 +76,7 @@ def rover_step_outputs(qpos, qvel, sensordata, sensor_max, x_before, actions, dt
         for k in range(1, n_limbs):
             impact += excess[k]
         terms[2, i] = -impact_weight * impact
-        terms[3, i] = 0.0 if hit else survival_reward
+        terms[3, i] = (0.0 - fall_cost) if hit else survival_reward
         finite[i] = np.isfinite(numpy_row_sum(qpos[i])) and np.isfinite(
             numpy_row_sum(qvel[i]))
         column = 0

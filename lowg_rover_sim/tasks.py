@@ -184,7 +184,8 @@ class RoverTask(Task):
     | reward_energy    | -energy_weight * g/9.81 * sum(action^2)                           |
     | reward_impact    | -impact_weight * g/9.81 * sum over limbs of max(0, F - threshold*g/9.81) |
     |                  | F: the limb's peak ground contact force over the control step (N)  |
-    | reward_survive   | survival_reward while the episode runs                            |
+    | reward_survive   | survival_reward while the episode runs; -fall_cost at the step the |
+    |                  | body or the wheel touches the ground (0 by default)               |
 
     ## Episode end
     Terminated when the body or the wheel touches the ground (touch sensor > 0 in any
@@ -253,7 +254,8 @@ class RoverTask(Task):
             buf.qpos, buf.qvel, buf.sensordata, buf.sensor_max, x_before,
             np.ascontiguousarray(actions, dtype=np.float64), self.dt_s,
             world.reward.forward_weight, world.energy_weight, world.impact_weight,
-            world.impact_threshold_n, world.reward.survival_reward, i.limb_touch,
+            world.impact_threshold_n, world.reward.survival_reward, world.reward.fall_cost,
+            i.limb_touch,
             i.body_touch, i.wheel_touch, *self._obs_addresses, terms, touched, finite, obs,
             x_velocity)
         return StepOutputs(dict(zip(self.reward_terms, terms)), touched, obs, x_velocity,
@@ -268,7 +270,8 @@ class RoverTask(Task):
             'reward_forward': world.reward.forward_weight * x_velocity,
             'reward_energy': -world.energy_weight * np.sum(np.square(actions), axis=1),
             'reward_impact': -world.impact_weight * np.sum(excess, axis=1),
-            'reward_survive': np.where(touched, 0.0, world.reward.survival_reward),
+            'reward_survive': np.where(touched, 0.0 - world.reward.fall_cost,
+                                       world.reward.survival_reward),
         }
         return terms, touched
 

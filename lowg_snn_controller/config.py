@@ -118,6 +118,11 @@ class SNNConfig(_Section):
     """(thesis) Context stratum L2 = context_factor * obs_dim neurons."""
     spike_train_length: int = 10
     """N control steps of output spikes whose frequency is decoded (thesis 2.3.1)."""
+    input_mapping: Literal['dense', 'one_to_one'] = 'dense'
+    """How the preprocessor feeds the input stratum L1: ``dense`` (an evolved in x in
+    weight matrix) or ``one_to_one`` (thesis 4.1: the input stratum is "in a 1-1 relation
+    to the observed measure": neuron i gets preprocessor output i through one evolved
+    weight, ``in`` genes instead of ``in^2``)."""
     gain_bounds: Range = (-4 * PI, 4 * PI)
     """Range of the evolved output gain: action = sin(gain * frequency)."""
     gain_init: Range = (-PI, PI)

@@ -35,7 +35,9 @@ decoding as one compiled pass over the rows (``snn_kernels.spiking_step``), whic
 also update a state in place; both give the same bits (tested).
 
 Genome blocks, in order: the 4 ``pre.*`` blocks; ``l1.weight (in, in)``;
-``l1.<param> (in,)`` for each neuron parameter; ``l2.weight (in + c + a, c)`` (rows: from L1 |
+``l1.<param> (in,)`` for each neuron parameter (``l1.weight (in,)`` with
+``snn.input_mapping: one_to_one``, the diagonal of the matrix);
+``l2.weight (in + c + a, c)`` (rows: from L1 |
 from L2 | from L3); ``l2.<param> (c,)``; ``l3.weight (c + a, a)`` (rows: from L2 | from L3);
 ``l3.<param> (a,)``; ``out.gain (a,)``. With ``k`` neuron parameters the size is
 ``4 in^2 + 3 in + in^2 + (in + c + a) c + (c + a) a + k (in + c + a) + a``.
@@ -92,12 +94,19 @@ class SNNNetwork(Network):
         snn = self.config['snn']
         return (
             preprocessor_blocks(n, self.config)
-            + [weight_block('l1.weight', n, n, scale)] + self._neuron_blocks('l1', n)
+            + [self._input_block(n, scale)] + self._neuron_blocks('l1', n)
             + [weight_block('l2.weight', n + c + a, c, scale)] + self._neuron_blocks('l2', c)
             + [weight_block('l3.weight', c + a, a, scale)] + self._neuron_blocks('l3', a)
             + [GeneBlock('out.gain', (a,), ('uniform',) + tuple(snn['gain_init']),
                          tuple(snn['gain_bounds']))]
         )
+
+    def _input_block(self, n: int, scale: float) -> GeneBlock:
+        """L1's input weights: dense (in, in), or one weight per input (``one_to_one``,
+        fan-in 1: init N(0, scale^2))."""
+        if self.config['snn'].get('input_mapping', 'dense') == 'one_to_one':
+            return GeneBlock('l1.weight', (n,), ('normal', scale))
+        return weight_block('l1.weight', n, n, scale)
 
     def state_shapes(self):
         shapes = {}
@@ -204,6 +213,9 @@ class SNNNetwork(Network):
         """Step-ready parameters, plus ``out.sine_table (P, N + 1, A)``: the action
         ``sin(gain * (k / N))`` of each spike count k, made once per unpack (the same
         operations as decoding each step, so the same bits)."""
+        if self.config['snn'].get('input_mapping', 'dense') == 'one_to_one':
+            weights = arrays['l1.weight']  # (P, in): the diagonal of L1's input matrix
+            arrays = {**arrays, 'l1.weight': weights[:, :, None] * np.eye(weights.shape[1])}
         params = super().prepare(arrays)
         length = self.config['snn']['spike_train_length']
         frequencies = (np.arange(length + 1) / length)[None, :, None]

@@ -25,6 +25,7 @@ a mistake raises :class:`StudyError` with one line. Hyperparameter names and val
 checked here; what depends on the network size (e.g. DE needing ``2 * couples + 1``
 individuals) is checked by the run itself, which then fails alone.
 """
+import copy
 from dataclasses import dataclass, fields
 import itertools
 from pathlib import Path
@@ -44,6 +45,11 @@ STUDY_KEYS = ('study', 'title', 'description', 'protocol', 'presets', 'hyper', '
               'controller', 'tables', 'comparisons', 'timing', 'thesis_timing') + AXES
 REQUIRED_PRESETS = ('thesis', 'quick', 'smoke')
 STATISTICS = ('median', 'mean', 'std')
+
+
+CONTROLLER_PREFIX = 'controller.'
+"""A grid field ``controller.<section>.<field>`` varies one controller setting (e.g.
+``controller.snn.spike_train_length``), as ``controller`` overrides do."""
 
 
 class StudyError(ValueError):
@@ -218,19 +224,29 @@ class Study:
     def _run(self, where, s, task, arch, algo, seed, point) -> RunSpec:
         hyper = dict((s['hyper'].get(algo) or {}))
         protocol = dict(s['protocol'])
+        controller = copy.deepcopy(dict(s['controller']))
         for key, value in point:
-            if key in PROTOCOL_FIELDS:
+            if key.startswith(CONTROLLER_PREFIX):  # controller.<section>.<field>
+                *sections, name = key[len(CONTROLLER_PREFIX):].split('.')
+                node = controller
+                for section in sections:
+                    node = node.setdefault(section, {})
+                    if not isinstance(node, dict):
+                        raise StudyError(f'{where}: grid.{algo}: {key}: {section} is not a '
+                                         'section of the controller settings')
+                node[name] = value
+            elif key in PROTOCOL_FIELDS:
                 protocol[key] = value
             else:
                 hyper[key] = value
         values = {**protocol, 'task': task, 'arch': arch, 'algo': algo, 'seed': seed,
-                  'hyper': hyper, 'controller': dict(s['controller'])}
+                  'hyper': hyper, 'controller': controller}
         try:
             config = RunConfig(**values)
             build_hyper(OPTIMIZER_REGISTRY[algo][1], algo, hyper)
         except (ConfigError, ValueError, TypeError) as error:
             raise StudyError(f'{where}: run {task}/{arch}/{algo}: {_one_line(error)}') from None
-        suffix = ''.join(f'-{_slug(k)}{_slug(v)}' for k, v in point)
+        suffix = ''.join(f'-{_slug(k.rsplit(".", 1)[-1])}{_slug(v)}' for k, v in point)
         name = f'{task}-{arch}-{algo}{suffix}-s{seed}'
         data = config.to_dict()
         data.pop('threads')

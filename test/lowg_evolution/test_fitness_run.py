@@ -89,10 +89,10 @@ def test_a_bad_fitness_flag_is_one_line(tmp_path, capsys, flags, message):
 
 def test_the_calibration_command_measures_a_regime(capsys):
     assert calibrate_main(['--fitness', 'thesis', '--tasks', 'moon', '--archs', 'rnn',
-                           '--genomes', '3', '--episodes', '1', '--steps', '40',
+                           '--genomes', '3', '--episodes', '1', '--steps', '150',
                            '--threads', '1', '--json']) == 0
     figures = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     moon = figures['tasks']['moon']
     assert moon['rnn']['genomes'] == 3 and moon['rnn']['median'] < 0
-    assert moon['zero_command']['verdict'] == 'stands'
-    assert abs(moon['zero_command']['median']) < 1.0  # standing earns nothing
+    assert moon['zero_command']['verdict'] == 'falls'  # no passive stiffness: it collapses
+    assert moon['zero_command']['median'] < 0          # and a fall costs

@@ -64,7 +64,8 @@ def test_every_shipped_study_and_preset_validates(path):
         if run.algo != 'nes' or path.stem != 'grid_search':
             assert c['population'] == 100
     generations = {'benchmarks': 400, 'low_gravity': 500, 'ceres_low_movement_cost': 100,
-                   'grid_search': 50, 'epoch_timing': 100}[path.stem]
+                   'grid_search': 50, 'epoch_timing': 100, 'thesis_question': 500,
+                   'snn_ablation': 500}[path.stem]
     assert {r.config['generations'] for r in thesis} == {generations}
 
 

@@ -10,7 +10,9 @@ def test_the_shipped_regimes_are_default_thesis_and_walk():
     regimes = load_fitness_regimes()
     assert list(regimes) == ['default', 'thesis', 'walk']
     assert not regimes['default'].reward and not regimes['default'].rover
-    assert regimes['thesis'].reward['survival_reward'] == 0.0
+    assert regimes['thesis'].reward['survival_reward'] == 0.2
+    assert regimes['thesis'].reward['fall_cost'] == 100.0
+    assert regimes['thesis'].rover['leg_stiffness_nm_per_rad'] == 0.0
     assert regimes['walk'].reward['survival_reward'] == 0.0
 
 
@@ -18,12 +20,13 @@ def test_a_regime_and_overrides_layer_over_the_defaults():
     world, sim = resolve(TaskDefinition('moon', 'thesis', {'forward_weight': 3.0},
                                         {'leg_stiffness_nm_per_rad': 20.0}))
     assert world.reward.energy_weight_earth == 5.0  # the regime's
-    assert world.reward.survival_reward == 0.0      # the regime's
+    assert world.reward.survival_reward == 0.2      # the regime's
     assert world.reward.forward_weight == 3.0       # the override's
     assert sim.leg_stiffness_nm_per_rad == 20.0
     assert world.gravity_mps2 == load_worlds()['moon'].gravity_mps2
     task = make_task(TaskDefinition('moon', 'thesis'))
-    assert task.world.reward.survival_reward == 0.0
+    assert task.world.reward.fall_cost == 100.0
+    assert task.sim.leg_stiffness_nm_per_rad == 0.0
 
 
 def test_the_default_definition_builds_the_task_its_name_builds():
@@ -46,3 +49,23 @@ def test_a_bad_definition_is_one_line(definition, message):
         make_task(definition)
     assert message in str(error.value)
     assert '\n' not in str(error.value)
+
+
+def test_a_fall_costs_once_at_the_step_it_happens():
+    import numpy as np
+
+    from lowg_rover_sim.vec_env import make_vec
+
+    env = make_vec(TaskDefinition('moon', 'thesis'), 1, num_threads=1, autoreset=False)
+    try:
+        env.reset(seed=0)
+        survive = []
+        for _ in range(200):  # every effort 0 and no stiffness: the rover folds and falls
+            _, _, terminated, _, info = env.step(np.zeros((1, 13)))
+            survive.append(float(info['reward_survive'][0]))
+            if terminated[0]:
+                break
+        assert terminated[0]
+        assert survive[-1] == -100.0 and set(survive[:-1]) == {0.2}
+    finally:
+        env.close()
