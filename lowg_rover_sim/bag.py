@@ -21,6 +21,12 @@ offered transient local (as robot_state_publisher does), so ``ros2 bag play`` la
 
 Types come from the ROS 2 Jazzy typestore; the storage is MCAP by default, sqlite3 on
 request, bag format version 9 (what Jazzy's rosbag2 writes).
+
+The task a bag was recorded on is in its ``metadata.yaml``, as rosbag2's ``custom_data``
+entry ``lowg.task`` (``ros2 bag info`` leaves it alone; :attr:`GaitBag.task`,
+:func:`recorded_task`). A bag replays on that task only (:func:`replay_task`: lowg-render
+takes it as the default ``--task`` and refuses another one; a bag written before the task
+was recorded needs ``--task``).
 """
 from dataclasses import dataclass
 import os
@@ -40,8 +46,12 @@ from rosbags.interfaces import (
 )
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
+import yaml
 
 from lowg_rover_sim.cli import UserError
+
+TASK_KEY = 'lowg.task'
+"""The ``custom_data`` key of metadata.yaml that holds the task a bag was recorded on."""
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 BAG_VERSION = 9
@@ -195,14 +205,15 @@ def check_replaceable(out_dir, force: bool) -> None:
 
 
 def write_gait_bag(out_dir, frames, *, storage: str = 'mcap', robot_description: str = '',
-                   force: bool = False) -> Path:
+                   force: bool = False, task: str = '') -> Path:
     """Write ``frames`` (a sequence of Telemetry, one per control step) as a rosbag2 bag.
 
     The bag is built in a temporary directory beside ``out_dir`` and renamed into place
     at the end, so ``out_dir`` is either absent or a complete bag. An existing
     ``out_dir`` is refused (BagError) unless ``force``, which replaces it if it is a bag
-    (:func:`check_replaceable`; anything else is refused even then). Returns the bag's
-    path.
+    (:func:`check_replaceable`; anything else is refused even then). ``task``: the task
+    the frames were recorded on, kept in metadata.yaml (``custom_data``, ``lowg.task``).
+    Returns the bag's path.
     """
     out = Path(out_dir)
     if storage not in STORAGES:
@@ -222,6 +233,8 @@ def write_gait_bag(out_dir, frames, *, storage: str = 'mcap', robot_description:
         ts = typestore()
         serialize = ts.serialize_cdr
         with Writer(bag_path, version=BAG_VERSION, storage_plugin=STORAGES[storage]) as writer:
+            if task:
+                writer.set_custom_data(TASK_KEY, str(task))
             connections = {
                 topic: writer.add_connection(
                     topic, msgtype, typestore=ts,
@@ -278,6 +291,7 @@ class GaitBag:
     frame_ids: dict                    # 'odom', 'odom_child', 'tf', 'tf_child', 'imu'
     robot_description: str
     robot_description_qos: list        # offered QoS profiles of /robot_description
+    task: str | None = None            # the task it was recorded on (None: not recorded)
 
     @property
     def num_steps(self) -> int:
@@ -358,4 +372,38 @@ def read_gait_bag(path) -> GaitBag:
                    'imu': imus[0].header.frame_id if imus else ''},
         robot_description=rows[ROBOT_DESCRIPTION][0].data,
         robot_description_qos=qos,
+        task=recorded_task(path),
     )
+
+
+def recorded_task(path) -> str | None:
+    """The task the bag at ``path`` was recorded on (metadata.yaml's ``custom_data``
+    ``lowg.task``); None when the bag does not say (written before it was recorded)."""
+    metadata = Path(path) / 'metadata.yaml'
+    try:
+        with open(metadata, encoding='utf-8') as stream:
+            data = yaml.safe_load(stream) or {}
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
+        raise BagError(f'{metadata}: unreadable ({" ".join(str(error).split())})') from None
+    info = data.get('rosbag2_bagfile_information') if isinstance(data, dict) else None
+    custom = (info or {}).get('custom_data') if isinstance(info, dict) else None
+    task = custom.get(TASK_KEY) if isinstance(custom, dict) else None
+    return str(task) if task else None
+
+
+def replay_task(path, task: str | None) -> str:
+    """The task to replay the bag at ``path`` on, by one rule: the task it was recorded
+    on; ``task`` (a user's ``--task``) must be that one, or is refused (BagError: the
+    video would show the gait under another world's name). A bag that does not record its
+    task (written before it was) needs ``task``; so does a path that is not a bag (which
+    :func:`read_gait_bag` then refuses)."""
+    recorded = recorded_task(path) if (Path(path) / 'metadata.yaml').is_file() else None
+    if recorded is None:
+        if task is None:
+            raise BagError(f'--task is required with --bag: {path} does not record its task '
+                           '(a bag written before bags did, or not a bag)')
+        return task
+    if task is not None and task != recorded:
+        raise BagError(f'{path} was recorded on {recorded!r}, not {task!r}; a bag replays on '
+                       'its own task (leave out --task)')
+    return recorded

@@ -6,9 +6,12 @@
 
 From a genome the gait is run headless exactly as ``lowg-record`` runs it; from a bag the
 recorded states are replayed (``qpos_from_telemetry`` + ``mj_forward`` per frame, no
-re-simulation). The camera follows the rover: the model's ``track`` camera where there is
-one (the rover: a side view tracking the centre of mass), else a tracking free camera on
-the task's main body. For the rover the floor gets a checker texture so that motion shows.
+re-simulation), on the task the bag was recorded on (its metadata.yaml says which:
+``--task`` may be left out, and a ``--task`` that differs is refused in one line; a bag
+that does not record its task, written before bags did, needs ``--task``). The camera
+follows the rover: the model's ``track`` camera where there is one (the rover: a side view
+tracking the centre of mass), else a tracking free camera on the task's main body. For
+the rover the floor gets a checker texture so that motion shows.
 
 Output by extension: ``.mp4`` (H.264 through imageio-ffmpeg) or ``.gif``; the file is
 written beside its target and renamed into place, with the user's usual permissions
@@ -288,7 +291,9 @@ def build_parser() -> argparse.ArgumentParser:
     source.add_argument('--genome', help='genome file (.npz) to run')
     source.add_argument('--bag', help='rosbag2 bag directory to replay')
     parser.add_argument('--task', choices=TASKS, default=None,
-                        help="task (default: the genome's task; required with --bag)")
+                        help="task (default: the genome's task, or the task the bag was "
+                        'recorded on: a bag replays on that task only, another --task is '
+                        'refused; a bag that does not record its task needs --task)')
     parser.add_argument('--out', required=True, help='video file to write (.mp4 or .gif)')
     parser.add_argument('--force', action='store_true',
                         help='overwrite an existing --out (else it is refused)')
@@ -334,8 +339,10 @@ def _ensure_gl(argv) -> int | None:
 def main(argv=None) -> int:
     argv = ros_args_stripped(argv)
     args = build_parser().parse_args(argv)
-    if args.bag is not None and args.task is None:
-        raise UserError('--task is required with --bag')
+    if args.bag is not None:  # the bag's own task; another --task is refused
+        from lowg_rover_sim.bag import replay_task
+
+        args.task = replay_task(args.bag, args.task)
     out = Path(args.out)
     if out.suffix not in VIDEO_EXTENSIONS:
         raise UserError(f'--out {out}: unknown video type {out.suffix!r}, expected '
