@@ -11,7 +11,20 @@ gymnasium nor rclpy (rclpy is imported when a node runs).
   topics); any other node by rclpy's ``SingleThreadedExecutor``. ``LOWG_EXECUTOR=events``
   selects rclpy's experimental ``EventsExecutor`` for every node instead.
 - Signals: SIGINT and SIGTERM end the spin; once stopping, further ones are absorbed, so
-  a clean stop exits 0 however many signals arrive.
+  a clean stop exits 0 however many signals arrive, and whenever they arrive (before the
+  node is built, while it spins, during its teardown, while the interpreter exits). How:
+  a Python handler of this module's for both is installed before ``rclpy.init``, so that
+  rclpy's own handler (which shuts the context down, ending the spin) chains to it and not
+  to Python's default one: no ``KeyboardInterrupt`` is ever raised, at whatever bytecode
+  the main thread is (one raised in the wrong place escaped the clean stop, or left a lock
+  of rclpy's held). A stop that comes before rclpy's handler is installed is noticed
+  after ``rclpy.init``; once the node is built the context is checked before an executor
+  is made (an executor made on a context already shut down, half built, printed
+  ``Exception ignored in Executor.__del__ ... '_sigint_gc'``). rclpy's handler is removed
+  before the teardown (a second signal's shutdown must not run beside the teardown's), and
+  after it both signals are ignored at the OS level (Python's finalization would reset a
+  handler that is a Python function to the default, which kills the process: -2 or -15
+  for a signal in the last milliseconds of a clean stop).
 - Teardown: destroying the node and shutting rclpy down may take at most
   ``TEARDOWN_GRACE_S`` seconds; a teardown that hangs (seen, rarely, with several nodes
   stopping at once) ends the process with exit 0 and a note on stderr. That watchdog is a
@@ -29,6 +42,7 @@ gymnasium nor rclpy (rclpy is imported when a node runs).
   all, if it is not the parent) and stops the node as a SIGTERM would. A supervisor that
   is already gone when the node starts ends it at once (exit 0, a note on stderr).
 """
+import ctypes
 import faulthandler
 import os
 import signal
@@ -47,6 +61,11 @@ SUPERVISOR_POLL_S = 0.5
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
+#: SIGINT/SIGTERM seen (set by this module's handler, whichever handler ran first)
+_STOP = threading.Event()
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
 def _executor():
     if os.environ.get('LOWG_EXECUTOR') == 'events':
         from rclpy.experimental import EventsExecutor
@@ -54,7 +73,12 @@ def _executor():
         return EventsExecutor()
     from rclpy.executors import SingleThreadedExecutor
 
-    return SingleThreadedExecutor()
+    class Executor(SingleThreadedExecutor):
+        # rclpy's __del__ reads _sigint_gc, which its __init__ sets last: an __init__ cut
+        # short (the context shut down under it) must not print noise at exit
+        _sigint_gc = None
+
+    return Executor()
 
 
 def run_node(node_factory, argv=None) -> int:
@@ -77,12 +101,18 @@ def run_node(node_factory, argv=None) -> int:
             sys.stderr.write(f'lowg: supervisor process {supervisor} is gone; not starting\n')
             return 0
     node = None
+    _STOP.clear()
+    _catch_stop_signals()  # before rclpy.init: rclpy's handler chains to this one
     try:
         rclpy.init(args=['lowg'] + ros_args_only(argv))
+        if _STOP.is_set():  # a stop before rclpy's handler was in place: no node, no spin
+            return 0  # (the teardown below runs)
         try:
             node = node_factory()
         except ParameterException as error:
             raise UserError(f'bad parameter: {error}') from None
+        if _STOP.is_set() or not rclpy.ok():  # a stop while the node was built
+            return 0
         executor = _executor()
         executor.add_node(node)
         if hasattr(node, 'lockstep_subscriptions') and \
@@ -93,17 +123,16 @@ def run_node(node_factory, argv=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:  # noqa: BLE001 - e.g. a publish racing the shutdown a signal began
-        if rclpy.ok():
+        if rclpy.ok() and not _STOP.is_set():
             raise
     finally:
-        # rclpy also forwards SIGINT to Python, whose KeyboardInterrupt may still be on its
-        # way (rclpy's own handler may have ended the spin first); once we are stopping, no
-        # signal may turn exit 0 into a crash, so they are ignored first of all
+        # stopping: no second shutdown beside the teardown's, and no signal may turn exit 0
+        # into a crash, during the teardown or while the interpreter exits after it
+        _remove_rclpy_signal_handlers()
         try:
-            _ignore_stop_signals()
-        except KeyboardInterrupt:  # the one that was already on its way
-            _ignore_stop_signals()
-        _teardown(node)
+            _teardown(node)
+        finally:
+            _ignore_stop_signals_until_exit()
     return 0
 
 
@@ -164,15 +193,50 @@ def _watch_supervisor(pid: int, parent: bool) -> None:
     os._exit(1)
 
 
-def _ignore_stop_signals() -> None:
-    # a handler that does nothing, not SIG_IGN: a signal already caught but not yet handed
-    # to Python then finds a callable (SIG_IGN would make Python print a race warning)
-    signal.signal(signal.SIGINT, _stopping)
-    signal.signal(signal.SIGTERM, _stopping)
+def _catch_stop_signals() -> None:
+    """This module's handler for SIGINT and SIGTERM (no KeyboardInterrupt, ever)."""
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, _stopping)
 
 
 def _stopping(signum, frame) -> None:
-    """Handler of SIGINT/SIGTERM once a node is stopping: nothing more to do."""
+    """Handler of SIGINT/SIGTERM: remember the stop. While rclpy's handler is installed
+    it runs first (from C) and shuts the context down, which ends the spin; before and
+    after, the stop is seen where ``run_node`` checks ``_STOP``."""
+    _STOP.set()
+
+
+def _remove_rclpy_signal_handlers() -> None:
+    """Give SIGINT/SIGTERM back to :func:`_stopping` (rclpy restores the handlers it
+    found, which are this module's)."""
+    try:
+        from rclpy.signals import uninstall_signal_handlers
+
+        uninstall_signal_handlers()
+    except Exception:  # noqa: BLE001 - not installed (init failed early): nothing to undo
+        pass
+    _catch_stop_signals()  # whatever rclpy restored, this module's handler holds them
+
+
+def _ignore_stop_signals_until_exit() -> None:
+    """Ignore SIGINT and SIGTERM from now until the process ends.
+
+    At the OS level first (libc's ``signal``), with Python's table still holding
+    :func:`_stopping`: a signal caught before then is handed to it (``pthread_sigmask``
+    runs the pending Python handlers), none after. Then Python's table too, so that the
+    interpreter's finalization leaves the signals ignored (it resets a Python function to
+    the default action, which kills the process) and no race warning is printed."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.signal.restype = ctypes.c_void_p
+        libc.signal.argtypes = (ctypes.c_int, ctypes.c_void_p)
+        for signum in STOP_SIGNALS:
+            libc.signal(int(signum), 1)  # SIG_IGN
+    except (OSError, AttributeError):  # no libc signal(): Python's alone below
+        pass
+    signal.pthread_sigmask(signal.SIG_BLOCK, [])  # runs the handlers of signals caught
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
 
 
 def _teardown(node) -> None:
