@@ -222,6 +222,7 @@ def _make_node_class():
                 inputs = RealtimePairing(self.limits, core.spec.joint_names)
                 self.loop = RealtimeLoop(core, inputs, self.settings)
             self.core, self.inputs = core, inputs
+            self._stale_since_s = None
             self._reported = (inputs.snapshot(), vars(self.loop.guard.counters).copy())
             quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
             commands_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
