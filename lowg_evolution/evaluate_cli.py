@@ -28,7 +28,7 @@ import numpy as np
 from scipy import stats
 
 from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
-from lowg_rover_sim.cli import cli_errors, ros_args_stripped
+from lowg_rover_sim.cli import cli_errors, ros_args_stripped, UserError
 from lowg_rover_sim.gait import summarise
 from lowg_rover_sim.tasks import make_task, RoverTask, TASKS
 from lowg_snn_controller import load_genome
@@ -82,7 +82,7 @@ def recorded_definition(record, task: str):
         noise = saved.get('reset_noise_scale')
         return definition, (None if noise is None else float(noise))
     except (ValueError, TypeError, AttributeError):
-        raise ValueError('its task_definition record is not the JSON lowg-evolve writes') \
+        raise UserError('its task_definition record is not the JSON lowg-evolve writes') \
             from None
 
 
@@ -110,44 +110,44 @@ def default_labels(paths) -> list[str]:
 def check_arguments(args) -> None:
     """Refuse any bad argument in one line (ValueError), before any work."""
     if args.episodes < 1:
-        raise ValueError(f'--episodes must be >= 1, got {args.episodes}')
+        raise UserError(f'--episodes must be >= 1, got {args.episodes}')
     if args.steps is not None and args.steps < 1:
-        raise ValueError(f"--steps must be >= 1 (or left out for the task's length), "
-                         f'got {args.steps}')
+        raise UserError(f"--steps must be >= 1 (or left out for the task's length), "
+                        f'got {args.steps}')
     if args.threads is not None and args.threads < 1:
-        raise ValueError(f'--threads must be >= 1, got {args.threads}')
+        raise UserError(f'--threads must be >= 1, got {args.threads}')
     if args.seed < 0:
-        raise ValueError(f'--seed must be >= 0, got {args.seed}')
+        raise UserError(f'--seed must be >= 0, got {args.seed}')
     if args.graphs != 1 and not args.graph:
-        raise ValueError('--graphs needs --graph')
+        raise UserError('--graphs needs --graph')
     if args.ray and args.graph:
-        raise ValueError('--ray and --graph exclude each other')
+        raise UserError('--ray and --graph exclude each other')
     if args.ray:
         from lowg_evolution.ray_evaluation import parse_address
         parse_address(args.ray)
     if not 1 <= args.graphs <= 64:
-        raise ValueError(f'--graphs must be in [1, 64], got {args.graphs}')
+        raise UserError(f'--graphs must be in [1, 64], got {args.graphs}')
     if args.transfer and args.task is None:
-        raise ValueError('--transfer needs --task (the task to test the genomes on)')
+        raise UserError('--transfer needs --task (the task to test the genomes on)')
     seen = set()
     for path in args.genome:
         key = os.path.abspath(path)
         if key in seen:
-            raise ValueError(f'--genome {path} is given twice')
+            raise UserError(f'--genome {path} is given twice')
         seen.add(key)
     if args.label is not None and len(args.label) != len(args.genome):
-        raise ValueError(f'--label is given {len(args.label)} times for '
-                         f'{len(args.genome)} genomes; give one per --genome, in order')
+        raise UserError(f'--label is given {len(args.label)} times for '
+                        f'{len(args.genome)} genomes; give one per --genome, in order')
     if args.boxplot is not None:
         box = args.boxplot
         parent = box.parent if str(box.parent) else Path('.')
         if box.is_dir():
-            raise ValueError(f'--boxplot {box} is a directory, expected a PNG file name')
+            raise UserError(f'--boxplot {box} is a directory, expected a PNG file name')
         if not parent.is_dir():
             what = 'is not a directory' if parent.exists() else 'does not exist'
-            raise ValueError(f'--boxplot {box}: the directory {parent} {what}')
+            raise UserError(f'--boxplot {box}: the directory {parent} {what}')
         if not os.access(parent, os.W_OK):
-            raise ValueError(f'--boxplot {box}: the directory {parent} is not writable')
+            raise UserError(f'--boxplot {box}: the directory {parent} is not writable')
 
 
 def _resolve_task(paths, records, task: str | None, transfer: bool) -> str:
@@ -156,14 +156,14 @@ def _resolve_task(paths, records, task: str | None, transfer: bool) -> str:
     if task is None:
         if len(set(evolved.values())) > 1:
             listed = ', '.join(f'{p}: {t}' for p, t in evolved.items())
-            raise ValueError(f'the genomes were evolved on different tasks ({listed}); give '
-                             '--task and --transfer to test them all on one')
+            raise UserError(f'the genomes were evolved on different tasks ({listed}); give '
+                            '--task and --transfer to test them all on one')
         return records[0].task
     if not transfer:
         for path, own in evolved.items():
             if own != task:
-                raise ValueError(f'{path} was evolved on {own}, not {task}; add --transfer '
-                                 f'to test it on {task} anyway')
+                raise UserError(f'{path} was evolved on {own}, not {task}; add --transfer '
+                                f'to test it on {task} anyway')
     return task
 
 
@@ -177,7 +177,7 @@ def _definitions(paths, records, task: str, override):
         try:
             definition, noise = recorded_definition(record, task)
         except ValueError as error:
-            raise ValueError(f'{path}: {error}') from None
+            raise UserError(f'{path}: {error}') from None
         if override is not None:
             if definition.to_dict() != TaskDefinition(task, *override).to_dict():
                 print(f'note: {path} (evolved under {definition}) is tested under '
@@ -186,9 +186,9 @@ def _definitions(paths, records, task: str, override):
         out.append((definition, noise))
     if len({json.dumps(d.to_dict(), sort_keys=True) for d, _ in out}) > 1:
         listed = ', '.join(f'{p}: {d}' for p, (d, _) in zip(paths, out))
-        raise ValueError(f'the genomes were evolved under different fitness definitions '
-                         f'({listed}); give --fitness (and --reward/--rover) to test them '
-                         'all under one')
+        raise UserError(f'the genomes were evolved under different fitness definitions '
+                        f'({listed}); give --fitness (and --reward/--rover) to test them '
+                        'all under one')
     return out
 
 
@@ -204,17 +204,17 @@ def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, grap
     definitions = _definitions(paths, records, task, override)
     definition = definitions[0][0]
     if graph and not definition.is_default:
-        raise ValueError(f'--graph runs the default fitness only; these genomes run under '
-                         f'{definition}: evaluate them headless (without --graph)')
+        raise UserError(f'--graph runs the default fitness only; these genomes run under '
+                        f'{definition}: evaluate them headless (without --graph)')
     target = task if definition.is_default else definition
     spec = make_task(target)
     policies = []
     for path, record in zip(paths, records):
         policy = record.policy()
         if (policy.obs_dim, policy.act_dim) != (spec.obs_dim, spec.act_dim):
-            raise ValueError(f'{path}: the genome was built for observations of '
-                             f'{policy.obs_dim} and actions of {policy.act_dim}; task {task!r} '
-                             f'has {spec.obs_dim} and {spec.act_dim}')
+            raise UserError(f'{path}: the genome was built for observations of '
+                            f'{policy.obs_dim} and actions of {policy.act_dim}; task {task!r} '
+                            f'has {spec.obs_dim} and {spec.act_dim}')
         policies.append(policy)
     labels = list(labels) if labels is not None else default_labels(paths)
     seeds = episode_seeds(seed, 0, episodes, purpose=2 if final_test else 3)

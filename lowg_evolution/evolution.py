@@ -62,6 +62,7 @@ from lowg_evolution.run_files import (
     write_json,
     write_population_fitness,
 )
+from lowg_rover_sim.cli import UserError
 from lowg_rover_sim.gait import summarise
 from lowg_rover_sim.tasks import make_task
 from lowg_snn_controller import load_genome, make_policy, save_genome
@@ -76,7 +77,7 @@ CHECKPOINT_KEYS = ('version', 'config', 'generation', 'epoch_best', 'evaluations
                    *(f'history/{k}' for k in HISTORY_COLUMNS))
 
 
-class RunDirError(ValueError):
+class RunDirError(UserError):
     """A run directory that cannot be used as asked; the message is one line."""
 
 

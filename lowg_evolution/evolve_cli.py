@@ -19,7 +19,7 @@ import threading
 from lowg_evolution.evolution import Evolution, read_checkpoint, RunDirError, saved_config
 from lowg_evolution.run_config import ALGOS, ARCHS, load_run_config
 from lowg_evolution.run_lock import RunDirLock
-from lowg_rover_sim.cli import cli_errors, ros_args_stripped
+from lowg_rover_sim.cli import cli_errors, ros_args_stripped, UserError
 from lowg_rover_sim.tasks import TASKS
 
 
@@ -82,10 +82,10 @@ def graph_factory(attach: bool, graphs: int = 1):
         try:
             from lowg_evolution.graph_evaluator import GraphEvaluator
         except ImportError as error:
-            raise ValueError(f'--graph needs ROS 2 (rclpy): {error}') from None
+            raise UserError(f'--graph needs ROS 2 (rclpy): {error}') from None
         if not isinstance(task, str):
-            raise ValueError(f'--graph runs a task under the default fitness only; this run '
-                             f'asks for {task}: run it headless (without --graph)')
+            raise UserError(f'--graph runs a task under the default fitness only; this run '
+                            f'asks for {task}: run it headless (without --graph)')
         return GraphEvaluator(task, policy, reset_noise_scale=cfg.reset_noise_scale,
                               steps=cfg.steps, attach=attach, graphs=graphs)
     return factory
@@ -95,18 +95,18 @@ def graph_factory(attach: bool, graphs: int = 1):
 def main(argv=None) -> int:
     args = build_parser().parse_args(ros_args_stripped(argv))
     if args.resume and args.force:
-        raise ValueError('--resume and --force exclude each other')
+        raise UserError('--resume and --force exclude each other')
     if args.ray and args.graph:
-        raise ValueError('--ray and --graph exclude each other')
+        raise UserError('--ray and --graph exclude each other')
     if args.attach and not args.graph:
-        raise ValueError('--attach needs --graph')
+        raise UserError('--attach needs --graph')
     if args.graphs != 1 and not args.graph:
-        raise ValueError('--graphs needs --graph')
+        raise UserError('--graphs needs --graph')
     if not 1 <= args.graphs <= 64:
-        raise ValueError(f'--graphs must be in [1, 64], got {args.graphs}')
+        raise UserError(f'--graphs must be in [1, 64], got {args.graphs}')
     if args.config is not None and args.config.is_dir():
-        raise ValueError(f'--config {args.config} is a directory, expected a YAML file of '
-                         'run settings')
+        raise UserError(f'--config {args.config} is a directory, expected a YAML file of '
+                        'run settings')
     with RunDirLock(args.out):  # before anything in --out is read: one run at a time
         return _main(args)
 
@@ -148,13 +148,13 @@ def key_values(items: list[str], flag: str) -> dict:
     for item in items:
         key, sep, value = item.partition('=')
         if not sep or not key.strip():
-            raise ValueError(f'{flag} {item!r}: expected KEY=VALUE, e.g. {flag} '
-                             + ('survival_reward=0.5' if flag == '--reward'
-                                else 'leg_stiffness_nm_per_rad=0'))
+            raise UserError(f'{flag} {item!r}: expected KEY=VALUE, e.g. {flag} '
+                            + ('survival_reward=0.5' if flag == '--reward'
+                               else 'leg_stiffness_nm_per_rad=0'))
         try:
             out[key.strip()] = yaml.safe_load(value)
         except yaml.YAMLError:
-            raise ValueError(f'{flag} {item!r}: {value!r} is not a number') from None
+            raise UserError(f'{flag} {item!r}: {value!r} is not a number') from None
     return out
 
 

@@ -35,6 +35,7 @@ import time
 import numpy as np
 
 from lowg_evolution.evaluation import BatchEvaluator, EpisodeResults
+from lowg_rover_sim.cli import UserError
 
 #: Environment a Ray driver here always runs with; LOOPBACK_ENV too for a loopback cluster.
 QUIET_ENV = {'RAY_USAGE_STATS_ENABLED': '0'}
@@ -44,7 +45,7 @@ CONNECT_TIMEOUT_S = 10.0
 START_TIMEOUT_S = 180.0
 
 
-class RayClusterError(ValueError):
+class RayClusterError(UserError):
     """The cluster cannot be used as asked; the message is one line."""
 
 

@@ -1,5 +1,10 @@
 """What every command-line entry point shares: ROS argument stripping, loopback-only DDS
-by default, and one-line errors instead of tracebacks for user mistakes."""
+by default, and one-line errors instead of tracebacks for user mistakes.
+
+A user mistake is a :class:`UserError` (``ConfigError``, ``RunDirError``,
+``GenomeFileError``, ``StudyError``, ... derive from it, and a command raises it for a bad
+argument): :func:`cli_errors` prints it as one line and exits 2. Any other exception, a
+plain ``ValueError`` included, is a bug of the program and keeps its traceback."""
 import functools
 import os
 import sys
@@ -34,8 +39,12 @@ def ros_args_only(argv=None) -> list[str]:
     return argv[start:end]
 
 
-class UserError(Exception):
-    """A mistake of the user's that the command reports in one line (exit status 2)."""
+class UserError(ValueError):
+    """A mistake of the user's that the command reports in one line (exit status 2).
+
+    A ``ValueError``, so that callers that refuse bad values with ``except ValueError``
+    (and tests with ``pytest.raises(ValueError)``) keep working; but :func:`cli_errors`
+    turns only this type (and a missing or unreadable file) into one line."""
 
 
 class GraphError(RuntimeError):
@@ -47,7 +56,8 @@ class GraphTimeoutError(GraphError, TimeoutError):
 
 
 def cli_errors(main):
-    """Run ``main`` with loopback DDS defaulted; user errors print one line, exit 2."""
+    """Run ``main`` with loopback DDS defaulted; user errors (:class:`UserError`, a missing
+    or unreadable file) print one line, exit 2; anything else keeps its traceback."""
     @functools.wraps(main)
     def wrapper(*args, **kwargs):
         default_loopback()
@@ -56,7 +66,7 @@ def cli_errors(main):
         except KeyboardInterrupt:
             print('interrupted', file=sys.stderr)
             return 130
-        except (UserError, ValueError, FileNotFoundError, PermissionError) as error:
+        except (UserError, FileNotFoundError, PermissionError) as error:
             prog = os.path.basename(sys.argv[0]) or 'lowg'
             print(f'{prog}: error: {error}', file=sys.stderr)
             return 2

@@ -85,8 +85,9 @@ def run_node(node_factory, argv=None) -> int:
     """Spin the node ``node_factory()`` builds until SIGINT/SIGTERM; 0 on a clean stop.
 
     ``argv``: the process's arguments (default ``sys.argv[1:]``); only the ``--ros-args``
-    part reaches rclpy. A ``rclpy`` ParameterException while building the node (a bad
-    ``-p name:=value``) becomes a :class:`lowg_rover_sim.cli.UserError`.
+    part reaches rclpy. A ``rclpy`` ParameterException or a ``ValueError`` while building
+    the node (a bad ``-p name:=value``, a value the node refuses) becomes a
+    :class:`lowg_rover_sim.cli.UserError`: one line; later errors keep their traceback.
     """
     import rclpy
     from rclpy.exceptions import ParameterException
@@ -111,6 +112,10 @@ def run_node(node_factory, argv=None) -> int:
             node = node_factory()
         except ParameterException as error:
             raise UserError(f'bad parameter: {error}') from None
+        except UserError:
+            raise
+        except ValueError as error:  # the node refused a parameter's value while building
+            raise UserError(str(error)) from error
         if _STOP.is_set() or not rclpy.ok():  # a stop while the node was built
             return 0
         executor = _executor()

@@ -13,6 +13,7 @@ import functools
 import mujoco
 import numpy as np
 
+from lowg_rover_sim.cli import UserError
 from lowg_rover_sim.config import load_sim_config, load_worlds, SimConfig, WorldConfig
 from lowg_rover_sim.rover_kernels import rover_step_outputs
 from lowg_rover_sim.rover_model import build_rover_model, rover_index
@@ -23,7 +24,7 @@ BENCHMARK_TASKS = ('swimmer', 'halfcheetah', 'ant')
 TASKS = ROVER_TASKS + BENCHMARK_TASKS + VARIANT_TASKS
 
 
-class UnknownTaskError(ValueError):
+class UnknownTaskError(UserError):
     """An unknown task name; the message lists the valid ones."""
 
 

@@ -36,10 +36,12 @@ from typing import Any, Literal, Mapping, Union
 
 import yaml
 
+from lowg_rover_sim.cli import UserError
+
 _MISSING = dataclasses.MISSING
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError):
     """A configuration file or value that does not fit; the message is one line."""
 
 

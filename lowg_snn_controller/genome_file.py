@@ -26,12 +26,14 @@ import zipfile
 
 import numpy as np
 
+from lowg_rover_sim.cli import UserError
+
 FORMAT_VERSION = 1
 REQUIRED_KEYS = ('genome', 'description', 'task', 'fitness', 'format_version')
 EXTRA_PREFIX = 'extra.'
 
 
-class GenomeFileError(ValueError):
+class GenomeFileError(UserError):
     """A genome file that cannot be used; the message is one line: what and what is expected."""
 
 

@@ -35,10 +35,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from lowg_rover_sim.cli import UserError
+
 STATE_FORMAT = 1
 
 
-class OptimizerConfigError(ValueError):
+class OptimizerConfigError(UserError):
     """An optimizer setting is invalid; the message says what is wrong and what is expected."""
 
 

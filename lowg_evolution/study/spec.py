@@ -34,6 +34,7 @@ import re
 from lowg_evolution.optimizers import _REGISTRY as OPTIMIZER_REGISTRY
 from lowg_evolution.optimizers.base import build_hyper
 from lowg_evolution.run_config import ALGOS, ARCHS, RunConfig
+from lowg_rover_sim.cli import UserError
 from lowg_rover_sim.config import ConfigError, read_yaml
 from lowg_rover_sim.tasks import TASKS
 
@@ -52,7 +53,7 @@ CONTROLLER_PREFIX = 'controller.'
 ``controller.snn.spike_train_length``), as ``controller`` overrides do."""
 
 
-class StudyError(ValueError):
+class StudyError(UserError):
     """A study file or preset that cannot be run; the message is one line."""
 
 

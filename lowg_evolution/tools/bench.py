@@ -47,7 +47,7 @@ import time
 import numpy as np
 
 from lowg_evolution.tools.physics_timing import PhysicsTimer
-from lowg_rover_sim.cli import cli_errors, ros_args_stripped
+from lowg_rover_sim.cli import cli_errors, ros_args_stripped, UserError
 from lowg_rover_sim.open_loop import open_loop_controls
 from lowg_rover_sim.tasks import TASKS
 from lowg_rover_sim.vec_env import make_vec
@@ -158,7 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(ros_args_stripped(argv))
     if args.envs < 1 or args.threads < 1 or args.steps < 2 or args.rounds < 1:
-        raise ValueError('--envs, --threads and --rounds must be >= 1 and --steps >= 2')
+        raise UserError('--envs, --threads and --rounds must be >= 1 and --steps >= 2')
     multi, single, controls = make_envs(args.task, args.envs, args.threads, args.steps,
                                         args.seed)
     fs = multi.task.frame_skip

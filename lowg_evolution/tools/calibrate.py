@@ -23,7 +23,7 @@ import numpy as np
 
 from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
 from lowg_evolution.evolve_cli import key_values
-from lowg_rover_sim.cli import cli_errors
+from lowg_rover_sim.cli import cli_errors, UserError
 from lowg_rover_sim.config import load_fitness_regimes
 from lowg_rover_sim.gait import summarise
 from lowg_rover_sim.spec import ROVER_TASKS
@@ -105,10 +105,10 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     for name in ('genomes', 'episodes'):
         if getattr(args, name) < 1:
-            raise ValueError(f'--{name} must be >= 1, got {getattr(args, name)}')
+            raise UserError(f'--{name} must be >= 1, got {getattr(args, name)}')
     regimes = load_fitness_regimes()
     if args.fitness not in regimes:
-        raise ValueError(f'--fitness {args.fitness!r}: expected one of {", ".join(regimes)}')
+        raise UserError(f'--fitness {args.fitness!r}: expected one of {", ".join(regimes)}')
     seeds = episode_seeds(args.seed, 0, args.episodes, 0)
     figures = {'fitness': args.fitness, 'genomes': args.genomes, 'episodes': args.episodes,
                'seed': args.seed, 'tasks': {}}

@@ -37,7 +37,7 @@ def bench(task: str = 'moon', arch: str = 'snn', steps: int = 1000, episodes: in
 
 
 def main(argv=None) -> int:
-    from lowg_rover_sim.cli import cli_errors
+    from lowg_rover_sim.cli import cli_errors, UserError
 
     @cli_errors
     def _main():
@@ -51,7 +51,7 @@ def main(argv=None) -> int:
         parser.add_argument('--json', action='store_true')
         args = parser.parse_args(argv)
         if args.episodes < 1 or args.steps < 1:
-            raise ValueError('--episodes and --steps must be >= 1')
+            raise UserError('--episodes and --steps must be >= 1')
         figures = bench(args.task, args.arch, args.steps, args.episodes, graphs=args.graphs)
         if args.json:
             print(json.dumps(figures))

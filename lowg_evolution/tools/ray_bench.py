@@ -24,7 +24,7 @@ import numpy as np
 
 from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
 from lowg_evolution.ray_evaluation import RayEvaluator, RaySession, set_loopback_environment
-from lowg_rover_sim.cli import cli_errors
+from lowg_rover_sim.cli import cli_errors, UserError
 from lowg_rover_sim.tasks import make_task, TASKS
 from lowg_snn_controller import make_policy
 
@@ -61,7 +61,7 @@ def _same(a, b) -> bool:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if min(args.population, args.episodes, args.threads, args.rounds) < 1:
-        raise ValueError('--population, --episodes, --threads and --rounds must be >= 1')
+        raise UserError('--population, --episodes, --threads and --rounds must be >= 1')
     set_loopback_environment()
     spec = make_task(args.task)
     policy = make_policy(args.arch, spec.obs_dim, spec.act_dim)

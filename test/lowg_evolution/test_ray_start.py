@@ -24,7 +24,7 @@ os.environ.update(QUIET_ENV)  # this process' own Ray (none here) would bind loo
 os.environ.update(LOOPBACK_ENV)
 pytest.importorskip('ray')
 import psutil  # noqa: E402 - Ray's own copy, on the path once ray is imported
-from ray_sockets import bound, outside_loopback  # noqa: E402 - after ray
+from ray_sockets import outside_loopback  # noqa: E402 - after ray
 
 RUN = ['--task', 'moon', '--arch', 'snn', '--algo', 'de', '--population', '12',
        '--generations', '2', '--episodes', '2', '--epoch', '2', '--steps', '60',
@@ -108,17 +108,33 @@ def test_ray_auto_finds_the_started_cluster_and_gives_the_local_bits(head, tmp_p
                 assert expected[key].tobytes() == got[key].tobytes(), (name, key)
 
 
+def _listening(member) -> list:
+    """(name, ip) of every listening TCP and every UDP socket of ``member``; [] if it ended
+    before it could be read. A process whose sockets cannot be read (AccessDenied) raises:
+    what is not inspected is not passed as loopback."""
+    try:
+        name, connections = member.name(), member.net_connections('inet')
+    except psutil.NoSuchProcess:
+        return []
+    return [(name, c.laddr.ip) for c in connections
+            if c.status == psutil.CONN_LISTEN or c.type == socket.SOCK_DGRAM]
+
+
 def test_the_started_cluster_listens_on_loopback_only(head):
     _, process = head
     tree = [psutil.Process(process.pid)] + psutil.Process(process.pid).children(recursive=True)
-    sockets = []
-    for member in tree:
-        try:
-            sockets += [(member.name(), c.laddr.ip) for c in bound(member)]
-        except psutil.NoSuchProcess:
-            pass
-    assert any(name == 'gcs_server' for name, _ in sockets)
+    sockets = [pair for member in tree for pair in _listening(member)]
+    listening = {name for name, _ in sockets}
+    # the cluster's servers were read (a check that saw nothing would pass anything)
+    assert {'gcs_server', 'raylet'} <= listening, sorted(listening)
     assert outside_loopback(sockets) == []
+
+
+def test_the_loopback_check_refuses_a_socket_on_another_address():
+    sockets = [('gcs_server', '127.0.0.1'), ('raylet', '::1'), ('raylet', '0.0.0.0'),
+               ('worker', '192.168.1.5'), ('worker', 'fe80::1%eth0')]
+    assert outside_loopback(sockets) == [('raylet', '0.0.0.0'), ('worker', '192.168.1.5'),
+                                         ('worker', 'fe80::1%eth0')]
 
 
 def test_a_stale_or_missing_cluster_is_one_line(tmp_path):

@@ -211,9 +211,32 @@ def test_every_config_file_loads_with_its_loader():
     assert set(worlds) == {'earth', 'mars', 'moon', 'ceres', 'ceres_low_movement_cost'}
     assert worlds['moon'].reward == sim_config.RewardConfig()
     assert controller_config.load_config() == controller_config.DEFAULTS
-    for preset in ('evolve_quick.yaml', 'evolve_thesis.yaml'):
-        assert isinstance(run_config.load_run_config(resource_path('config', preset)),
-                          run_config.RunConfig)
+
+
+@pytest.mark.parametrize('preset', ['evolve_quick.yaml', 'evolve_thesis.yaml'])
+def test_a_run_preset_loads_every_value_it_states_and_the_defaults_for_the_rest(preset):
+    """Each key of the preset reaches the RunConfig with its value (a loader that ignored
+    the file, or a key, would fail here), and every field it leaves out keeps its default."""
+    path = resource_path('config', preset)
+    stated = read_yaml(path)
+    loaded = run_config.load_run_config(path)
+    defaults = run_config.RunConfig()
+    assert stated, f'{preset} states no settings'
+    for f in fields(run_config.RunConfig):
+        expected = stated[f.name] if f.name in stated else getattr(defaults, f.name)
+        assert getattr(loaded, f.name) == expected, (preset, f.name)
+    assert set(stated) <= {f.name for f in fields(run_config.RunConfig)}
+
+
+def test_the_presets_say_what_their_comments_say():
+    """evolve_thesis.yaml states the defaults (the thesis protocol); evolve_quick.yaml is
+    the short run of `make evolve` (30 generations of 40 on the Moon, DE with F 0.5)."""
+    load = run_config.load_run_config
+    assert load(resource_path('config', 'evolve_thesis.yaml')) == run_config.RunConfig()
+    quick = load(resource_path('config', 'evolve_quick.yaml'))
+    assert quick != run_config.RunConfig()
+    assert (quick.task, quick.arch, quick.algo, quick.generations, quick.population,
+            quick.early_stop, quick.hyper) == ('moon', 'snn', 'de', 30, 40, False, {'F': 0.5})
 
 
 def _config_dataclasses():

@@ -62,9 +62,11 @@ def test_controller_package_imports_and_runs_without_mujoco_or_gymnasium(tmp_pat
                           timeout=300)
     assert done.returncode == 0, done.stderr
     loaded = set(done.stdout.split())
-    # the spec and what it reads its numbers with; nothing of the sim core
+    # the spec and what it reads its numbers with (the loader's ConfigError is the cli's
+    # UserError); nothing of the sim core
     assert loaded <= {'lowg_rover_sim.spec', 'lowg_rover_sim.config',
-                      'lowg_rover_sim.typed_config', 'lowg_rover_sim.resources'}, loaded
+                      'lowg_rover_sim.typed_config', 'lowg_rover_sim.resources',
+                      'lowg_rover_sim.cli'}, loaded
 
 
 @pytest.mark.parametrize('task', ALL_ROVER_TASKS)

@@ -2,6 +2,7 @@
 returns as headless, genome swap checks, bad commands and bad parameters at the sim."""
 import array
 import math
+import re
 
 import numpy as np
 import pytest
@@ -65,15 +66,20 @@ def test_genomes_of_the_wrong_size_rejected(graph):
 
 
 @pytest.mark.parametrize(('name', 'value', 'reason'), [
-    ('episode_seed', -1, 'episode_seed'),
-    ('real_time_factor', 0.0, 'real_time_factor'),
-    ('mode', 'realtime', 'read-only'),
-    ('max_steps', 'ten', 'type'),
-])
+    ('episode_seed', -1, r'Parameter episode_seed out of range\. Min: 0, .*value: -1$'),
+    ('real_time_factor', 0.0, r'Parameter real_time_factor out of range .*value: 0\.0$'),
+    ('mode', 'realtime', r'Trying to set a read-only parameter: mode\.$'),
+    ('max_steps', 'ten', r"Wrong parameter type, expected 'Type\.INTEGER' got 'Type\.STRING'$"),
+], ids=['int-range', 'float-range', 'read-only', 'type'])
 def test_sim_parameters_validated(graph, name, value, reason):
-    with pytest.raises(ValueError, match='refused') as refused:
+    """Each bad value is refused for its own reason (a range refusal does not pass for a
+    read-only or a type refusal), naming the sim node and the parameter."""
+    with pytest.raises(ValueError) as refused:
         graph.client._set_parameter(graph.client._set_sim, graph.client.sim, name, value)
-    assert reason in str(refused.value) or 'range' in str(refused.value)
+    prefix = f'{graph.client.sim} refused {name}={value!r}: '
+    message = str(refused.value)
+    assert message.startswith(prefix), message
+    assert re.match(reason, message[len(prefix):]), message
 
 
 def test_bad_commands_dropped_counted_and_sim_keeps_running(graph, genomes):
