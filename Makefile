@@ -1,4 +1,5 @@
-# lowg rover: `make evolve` (the main job) and `make test` (the whole suite).
+# lowg rover: `make evolve` (the main job) and `make test` (the whole suite, what CI runs);
+# `make test-fast`: the loop to run while editing (no ROS processes, no Ray, nothing slow).
 # Both create .venv from nothing on first use.
 PYTHON ?= python3
 VENV := .venv
@@ -8,7 +9,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 
-.PHONY: venv test lint evolve bench clean render-deps
+.PHONY: venv test test-fast lint evolve bench clean render-deps
 
 venv: $(STAMP)
 
@@ -40,6 +41,10 @@ lint: $(STAMP)
 
 test: $(STAMP) render-deps lint
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-42} $(BIN)/python -m pytest -q
+
+# markers: test/conftest.py; under 90 s on 2 cores (benchmarks/README.md)
+test-fast: $(STAMP)
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-42} $(BIN)/python -m pytest -q -m 'not ros and not ray and not slow'
 
 evolve: $(STAMP) render-deps
 	$(BIN)/lowg-evolve --config config/evolve_quick.yaml --out runs/moon_snn_de --force

@@ -1,6 +1,95 @@
-"""Test-wide settings: loopback-only DDS and a domain of our own, before anything imports rclpy."""
+"""Test-wide settings: loopback-only DDS and a domain of our own, before anything imports rclpy;
+and the markers of the suite, applied here by path so that the test files need not say them.
+
+- ``ros``: starts ROS processes or imports rclpy (everything under ``test/ros/``, the
+  colcon build);
+- ``ray``: starts Ray (the ``test_*ray*`` files of ``test/lowg_evolution``);
+- ``slow``: over about 10 s on 2 cores and neither of the above (:data:`SLOW` and the tests
+  using a fixture of :data:`SLOW_FIXTURES`, measured with ``--durations``);
+- ``soak``: the long soak of the ROS graph, left out of ``make test`` (setup.cfg's
+  ``addopts``); ``pytest -m soak`` (or ``-m slow``) runs it.
+
+``make test-fast`` is ``pytest -m "not ros and not ray and not slow"``; ``make test`` runs all
+but the soak. A test that takes over 10 s and is neither ROS nor Ray belongs in :data:`SLOW`.
+"""
 import os
+from pathlib import Path
+
+import pytest
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', '42')
 os.environ.setdefault('MUJOCO_GL', 'egl')
+
+TEST_DIR = Path(__file__).resolve().parent
+
+#: paths (relative to test/) whose tests start ROS processes or import rclpy
+ROS = ('ros/', 'test_colcon_build.py')
+#: paths whose tests start Ray
+RAY = ('lowg_evolution/test_ray_evaluation.py', 'lowg_evolution/test_ray_faults.py',
+       'lowg_evolution/test_ray_resume.py', 'lowg_evolution/test_ray_start.py',
+       'lowg_evolution/test_study_ray.py')
+#: the soak test (also marked ros and slow in its file) and its own, longer timeout
+SOAK = ('ros/test_soak.py',)
+SOAK_TIMEOUT_S = 1800
+#: tests (``path``, or ``path::name`` with all its parametrizations) that take over about
+#: 10 s on 2 cores and are neither ROS nor Ray (measured with --durations, 2026-12-20)
+SLOW = (
+    'lowg_evolution/test_run_resume.py',  # SIGKILL / SIGINT then resume: whole runs, twice
+    'lowg_evolution/test_study.py::test_a_failing_run_is_reported_and_the_others_finish',
+    'lowg_evolution/test_run_lock.py::test_two_processes_on_one_directory_one_runs_the_others_'
+    'are_refused',
+    'lowg_evolution/test_run_dir.py::test_early_stop_flags_override_the_config',
+    # each parametrization a few seconds, together over 10 s
+    'lowg_evolution/test_run_dir.py::test_population_fitness_holds_every_individual_of_every_'
+    'generation',
+    'lowg_evolution/test_evolve.py::test_every_algorithm_runs_the_protocol',
+    'lowg_evolution/test_study.py::test_every_shipped_study_and_preset_validates',
+    'lowg_evolution/test_evolve.py::test_resume_needs_only_the_run_directory',
+    'lowg_evolution/test_evolve.py::test_sigint_stops_cleanly_with_a_checkpoint',
+    'lowg_evolution/test_evaluate.py::test_a_bad_genome_file_is_one_line_and_a_non_zero_exit',
+    'lowg_evolution/tools/test_bench.py::test_bench_times_the_controller_driving_the_batch',
+    'lowg_evolution/tools/test_render.py::test_cli_without_mujoco_gl_finds_a_backend',
+)
+#: module fixtures that run whole studies: every test that uses one is slow
+SLOW_FIXTURES = (
+    'lowg_evolution/test_study.py::finished',
+    'lowg_evolution/test_study_verify.py::study',
+)
+
+
+def _matches(relative: str, name: str, entry: str) -> bool:
+    path, _, test = entry.partition('::')
+    if path.endswith('/'):
+        return relative.startswith(path)
+    return relative == path and (not test or name == test)
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m deselects by these markers
+def pytest_collection_modifyitems(config, items):
+    used = set()
+    for item in items:
+        try:
+            relative = Path(item.fspath).resolve().relative_to(TEST_DIR).as_posix()
+        except ValueError:  # a test outside test/ (a path given on the command line)
+            continue
+        name = getattr(item, 'originalname', None) or item.name
+        for marker, entries in (('ros', ROS), ('ray', RAY), ('slow', SLOW), ('soak', SOAK)):
+            for entry in entries:
+                if _matches(relative, name, entry):
+                    item.add_marker(getattr(pytest.mark, marker))
+                    used.add(entry)
+        for entry in SLOW_FIXTURES:
+            path, _, fixture = entry.partition('::')
+            if relative == path and fixture in getattr(item, 'fixturenames', ()):
+                item.add_marker(pytest.mark.slow)
+                used.add(entry)
+        if any(_matches(relative, name, entry) for entry in SOAK):
+            item.add_marker(pytest.mark.timeout(SOAK_TIMEOUT_S))
+    if not any('::' in str(arg) for arg in config.args):  # whole files were collected
+        collected = {Path(item.fspath).resolve() for item in items}
+        stale = [entry for entry in SLOW + SLOW_FIXTURES if entry not in used
+                 and (TEST_DIR / entry.partition('::')[0]).resolve() in collected]
+        if stale:
+            raise pytest.UsageError(f'test/conftest.py SLOW names tests or fixtures that do not '
+                                    f'exist (renamed?): {", ".join(stale)}')
