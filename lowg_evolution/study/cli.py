@@ -76,14 +76,15 @@ def print_status(out: Path) -> int:
     for row in rows:
         counts[row['state']] = counts.get(row['state'], 0) + 1
         detail = f'{row["generations"]}/{row["of"]} generations'
-        if row['state'] in ('running', 'pending'):
+        if row['state'] in ('running', 'pending', 'damaged'):
             detail += f', {format_seconds(row["seconds_left"])} left'
             left += row['seconds_left']
         if row['error']:
             detail += f': {row["error"]}'
         print(f'{row["name"]:<{width}}  {row["state"]:<8} {detail}')
     summary = ', '.join(f'{counts.get(s, 0)} {s}' for s in ('done', 'running', 'failed',
-                                                          'pending'))
+                                                          'pending')) + (
+        f', {counts["damaged"]} damaged' if counts.get('damaged') else '')
     print(f'{len(rows)} runs: {summary}; about {format_seconds(left / jobs)} left ({jobs} at '
           'a time, at the rates the runs measured)')
     return 0
@@ -92,9 +93,25 @@ def print_status(out: Path) -> int:
 @cli_errors
 def main(argv=None) -> int:
     args = build_parser().parse_args(ros_args_stripped(argv))
+    try:
+        return _command(args, argv)
+    except OSError as error:  # a full disk, say: one line, as lowg-evolve says it
+        if isinstance(error, (FileNotFoundError, PermissionError)):
+            raise  # cli_errors' one line, exit 2
+        text = str(error) if 'cannot write' in str(error) else (
+            f'cannot write in {args.out if args.command != "verify" else args.report}: '
+            f'{error.strerror or error}' + (f' ({error.filename})' if error.filename else ''))
+        print(f'lowg-study: error: {text}', file=sys.stderr)
+        return 1
+
+
+def _command(args, argv) -> int:
     if args.command == 'run':
         study = load_study(args.study)
         study.runs(args.preset)  # the preset is checked before anything is written
+        for what in study.empty_in(args.preset):
+            print(f'lowg-study: note: the {what} matches no run of preset {args.preset}; '
+                  'the report shows it empty', file=sys.stderr)
         command = 'lowg-study ' + ' '.join(shlex.quote(a) for a in (
             sys.argv[1:] if argv is None else argv))
         return run_study(study, args.preset, args.out, jobs=args.jobs, threads=args.threads,

@@ -67,9 +67,13 @@ class Run:
         self.directory = records.run_dir(out, spec.name)
         self.final = records.final_result(self.directory)
         self.done = records.is_done(self.directory, spec.config)
-        self.history = records.history(self.directory)
+        self.history = records.history_or_empty(self.directory)
         self.error = failures.get(spec.name, '')
-        self.state = 'done' if self.done else ('failed' if self.error else 'pending')
+        damaged = records.damage(self.directory)  # that run's problem alone
+        if damaged and not self.done:
+            self.error = f'damaged {"; ".join(damaged)} (lowg-study run repairs it)'
+        self.state = 'done' if self.done else ('damaged' if damaged else
+                                               'failed' if self.error else 'pending')
         self.returns = np.asarray(self.final['returns'], dtype=np.float64) \
             if self.done and self.final and 'returns' in self.final else None
         self.provenance = records.provenance(self.directory)
@@ -227,7 +231,9 @@ class Report:
                  f'{m["preset"]} --out {out} && lowg-study report {out}', '```', '',
                  f'- runs: {len(self.runs)} ({done} done, '
                  f'{sum(r.state == "failed" for r in self.runs)} failed, '
-                 f'{sum(r.state == "pending" for r in self.runs)} not finished)',
+                 + (f'{sum(r.state == "damaged" for r in self.runs)} damaged, '
+                    if any(r.state == 'damaged' for r in self.runs) else '')
+                 + f'{sum(r.state == "pending" for r in self.runs)} not finished)',
                  f'- commit: {_git_commit()}',
                  f'- machine: {platform.platform()}, {platform.machine()}, '
                  f'{os.cpu_count()} CPUs ({platform.processor() or "unknown processor"})',
@@ -636,13 +642,14 @@ class Report:
                          for r in self.runs]}
 
     def failures(self) -> None:
-        failed = [r for r in self.runs if r.state == 'failed']
+        failed = [r for r in self.runs if r.state in ('failed', 'damaged')]
         pending = [r for r in self.runs if r.state == 'pending']
         if not failed and not pending:
             return
         self._md('## Runs not in the results', '')
         for run in failed:
-            self._md(f'- {run.spec.name}: failed: {run.error}')
+            self._md(f'- {run.spec.name}: ' + ('' if run.state == 'damaged' else 'failed: ')
+                     + run.error)
         for run in pending:
             self._md(f'- {run.spec.name}: not finished')
         self._md('')

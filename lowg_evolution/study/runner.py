@@ -62,7 +62,7 @@ def recorded_rates(out: Path, specs: list[RunSpec]) -> dict:
     """Budget steps per second by (task, arch), from the runs' own history.csv records."""
     totals = {}
     for spec in specs:
-        rows = records.history(records.run_dir(out, spec.name))
+        rows = records.history_or_empty(records.run_dir(out, spec.name))
         if not rows or not rows[-1]['wall_s'] > 0:
             continue
         done = len(rows)
@@ -111,7 +111,7 @@ def remaining_seconds(out: Path, spec: RunSpec, rates: dict) -> float:
         if not rates:
             return float('nan')
         rate = sum(rates.values()) / len(rates)
-    done = len(records.history(records.run_dir(out, spec.name)))
+    done = len(records.history_or_empty(records.run_dir(out, spec.name)))
     left = spec.budget_steps() - spec.budget_steps(generations=done, final=False)
     return left / rate
 
@@ -130,7 +130,13 @@ def _lock_study(out: Path):
 def _check_out(out: Path, study: Study, preset: str, specs: list[RunSpec]) -> None:
     manifest_path = out / records.MANIFEST
     if manifest_path.is_file():
-        old = records.read_manifest(out)
+        try:
+            old = records.read_manifest(out)
+        except records.DamagedFileError as error:  # written again below
+            records.warn(f'{error.path} is damaged ({error.reason}); writing it again from '
+                         f'{study.path} preset {preset} (each finished run is checked '
+                         'against it)')
+            old = {'study': study.name, 'preset': preset}
         if old.get('study') != study.name or old.get('preset') != preset:
             raise StudyError(f'{out} holds study {old.get("study")!r} preset '
                              f'{old.get("preset")!r}; use another --out for {study.name!r} '
@@ -328,6 +334,11 @@ def _run_pending(out: Path, pending: list[RunSpec], jobs: int, per_job: int,
                 spec = queue.pop(0)
                 directory = records.run_dir(out, spec.name)
                 what = 'resuming' if (directory / 'checkpoint.npz').is_file() else 'starting'
+                damaged = records.damage(directory)
+                if damaged:
+                    what = (('repairing from its checkpoint' if what == 'resuming' else
+                             'running again (no checkpoint)') + ': damaged '
+                            + '; '.join(damaged))
                 print(f'[{finished + len(running) + 1}/{total}] {spec.name}: {what}',
                       file=sys.stderr, flush=True)
                 running[spec.name] = (start(out, spec, per_job, quiet), spec, time.time())
@@ -369,7 +380,8 @@ def _run_pending(out: Path, pending: list[RunSpec], jobs: int, per_job: int,
 
 # -- status ----------------------------------------------------------------------------------
 def study_status(out: Path) -> list[dict]:
-    """Per run: name, state (done / running / failed / pending), generations, seconds left."""
+    """Per run: name, state (done / running / damaged / failed / pending), generations,
+    seconds left; a damaged run's error says which of its files is damaged."""
     out = Path(out)
     manifest = records.read_manifest(out)
     specs = [spec_from_manifest(e) for e in manifest['runs']]
@@ -378,11 +390,14 @@ def study_status(out: Path) -> list[dict]:
     rows = []
     for spec in specs:
         directory = records.run_dir(out, spec.name)
-        done_generations = len(records.history(directory))
+        done_generations = len(records.history_or_empty(directory))
+        damaged = records.damage(directory)
         if records.is_done(directory, spec.config):
             state = 'done'
         elif records.is_running(directory):
             state = 'running'
+        elif damaged:
+            state = 'damaged'
         elif spec.name in failures:
             state = 'failed'
         else:
@@ -390,6 +405,8 @@ def study_status(out: Path) -> list[dict]:
         rows.append({'name': spec.name, 'state': state, 'generations': done_generations,
                      'of': spec.config['generations'],
                      'seconds_left': remaining_seconds(out, spec, rates)
-                     + (RUN_OVERHEAD_S if state == 'pending' else 0.0),
-                     'error': failures.get(spec.name, '') if state == 'failed' else ''})
+                     + (RUN_OVERHEAD_S if state in ('pending', 'damaged') else 0.0),
+                     'error': failures.get(spec.name, '') if state == 'failed' else
+                     'damaged ' + '; '.join(damaged) + ' (lowg-study run repairs it)'
+                     if state == 'damaged' else ''})
     return rows

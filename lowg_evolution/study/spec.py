@@ -21,9 +21,16 @@ RunConfig`), the algorithm's ``hyper`` and the grid point. A named preset (``the
     comparisons: [...]   # the thesis' claims, tested with Welch's t-test
 
 Everything is checked by :func:`load_study` / :meth:`Study.runs` before any run starts;
-a mistake raises :class:`StudyError` with one line. Hyperparameter names and values are
-checked here; what depends on the network size (e.g. DE needing ``2 * couples + 1``
-individuals) is checked by the run itself, which then fails alone.
+a mistake raises :class:`StudyError` with one line. That includes what the report will
+show: a table's ``rows``, ``columns`` and ``where`` and a comparison's ``where`` and ``per``
+name only fields a run has (task, arch, algo, seed and the grid's fields), each ``where``
+value is held by some run of some preset, a comparison's ``order`` lists values of its
+``by`` that the study runs, and ``hyper`` / ``grid`` name only algorithms the study (a
+preset's own: that preset) runs. A table that matches no run of one preset (a smoke preset
+leaving a task out) is legitimate: ``lowg-study run`` notes it (:meth:`Study.empty_in`).
+Hyperparameter names and values are checked here; what depends on the network size
+(e.g. DE needing ``2 * couples + 1`` individuals) is checked by the run itself, which then
+fails alone.
 """
 import copy
 from dataclasses import dataclass, fields
@@ -157,12 +164,17 @@ class Study:
         self.presets = {name: (value or {}) for name, value in presets.items()}
         self.tables = data.get('tables') or []
         self.comparisons = data.get('comparisons') or []
+        for key in ('tables', 'comparisons'):
+            if not isinstance(data.get(key) or [], list):
+                raise StudyError(f'{where}: {key} must be a list')
         for index, table in enumerate(self.tables):
             _check_table(f'{where}: tables[{index}]', table)
         for index, claim in enumerate(self.comparisons):
             _check_comparison(f'{where}: comparisons[{index}]', claim)
-        for preset in self.presets:  # every preset must expand, before any run starts
-            self.runs(preset)
+        # every preset must expand, before any run starts
+        self.preset_runs = {preset: self.runs(preset) for preset in self.presets}
+        self._check_algorithms_run()
+        self._check_outputs()
 
     def settings(self, preset: str) -> dict:
         """The study's axes, protocol, hyper and grid with ``preset``'s overrides applied."""
@@ -222,6 +234,90 @@ class Study:
             raise StudyError(f'{where}: two runs share a name; check the grid values')
         return runs
 
+    # -- what the report shows: checked against the runs the study makes -------------------
+    @property
+    def label_fields(self) -> list[str]:
+        """What a table's rows, columns and ``where`` and a comparison's ``per`` may name:
+        the run axes and every grid field of the study (its own grid and its presets')."""
+        fields = ['task', 'arch', 'algo', 'seed']
+        for runs in self.preset_runs.values():
+            for run in runs:
+                fields.extend(k for k, _ in run.point if k not in fields)
+        return fields
+
+    def _check_algorithms_run(self) -> None:
+        """No hyperparameters or grid for an algorithm that the study (or, for a preset's
+        own, that preset) does not run: they would be silently unused."""
+        every = {run.algo for runs in self.preset_runs.values() for run in runs}
+        for key in ('hyper', 'grid'):
+            unused = sorted(set(self.data.get(key) or {}) - every)
+            if unused:
+                raise StudyError(f'{self.where}: {key} for {", ".join(unused)}, an algorithm '
+                                 f'the study does not run (algos: {", ".join(sorted(every))})')
+        for preset, overrides in self.presets.items():
+            run = {r.algo for r in self.preset_runs[preset]}
+            for key in ('hyper', 'grid'):
+                unused = sorted(set(overrides.get(key) or {}) - run)
+                if unused:
+                    raise StudyError(f'{self.where}: preset {preset!r}: {key} for '
+                                     f'{", ".join(unused)}, an algorithm the preset does not '
+                                     f'run (algos: {", ".join(sorted(run))})')
+
+    def _check_outputs(self) -> None:
+        """Every table and comparison names fields the runs have and values some run of
+        some preset has (a smoke preset may leave a table empty: see :meth:`empty_in`)."""
+        fields = self.label_fields
+        runs = [r for preset_runs in self.preset_runs.values() for r in preset_runs]
+        for index, table in enumerate(self.tables):
+            where = f'{self.where}: tables[{index}] ({table["name"]})'
+            for key in ('rows', 'columns'):
+                if key in table:
+                    _check_fields(where, key, table[key], fields)
+            rows = table.get('rows')
+            both = set(_as_list(rows) if rows is not None else []) \
+                & set(_as_list(table.get('columns') or []))
+            if both:
+                raise StudyError(f'{where}: {", ".join(sorted(map(str, both)))} in both rows '
+                                 'and columns')
+            _check_where(where, table.get('where'), fields, runs)
+        for index, claim in enumerate(self.comparisons):
+            where = f'{self.where}: comparisons[{index}]' + (
+                f' ({claim["label"]})' if claim.get('label') else '')
+            _check_where(where, claim.get('where'), fields, runs)
+            per = claim.get('per')
+            if per is not None and (per not in fields or per == claim['by']):
+                raise StudyError(f'{where}: per must be a field other than by ({claim["by"]}), '
+                                 f'one of {", ".join(fields)}; got {per!r}')
+            by, order = claim['by'], claim['order']
+            known = {'task': TASKS, 'arch': ARCHS, 'algo': ALGOS}[by]
+            for value in order:
+                if value not in known:
+                    raise StudyError(f'{where}: order: unknown {by} {value!r}; expected some '
+                                     f'of {", ".join(known)}')
+            if len(set(order)) != len(order):
+                raise StudyError(f'{where}: order lists a value twice: {order!r}')
+            matched = [r for r in runs if _matches(r.labels, claim.get('where'))]
+            present = {r.labels[by] for r in matched}
+            absent = [v for v in order if v not in present]
+            if absent:
+                raise StudyError(f'{where}: order: no run of the study has {by} '
+                                 f'{", ".join(map(str, absent))}' + (
+                                     f' where {_where_text(claim["where"])}'
+                                     if claim.get('where') else '')
+                                 + f' (it runs {", ".join(sorted(map(str, present)))})')
+
+    def empty_in(self, preset: str) -> list[str]:
+        """The tables and comparisons that no run of ``preset`` matches (legitimate in a
+        preset that leaves out part of the study; the report shows them empty)."""
+        runs = self.preset_runs[preset] if preset in self.preset_runs else self.runs(preset)
+        empty = []
+        for kind, items in (('table', self.tables), ('comparison', self.comparisons)):
+            for item in items:
+                if not any(_matches(r.labels, item.get('where')) for r in runs):
+                    name = item.get('name') or item.get('label') or ''
+                    empty.append(f'{kind} {name!r} (where {_where_text(item.get("where"))})')
+        return empty
+
     def _run(self, where, s, task, arch, algo, seed, point) -> RunSpec:
         hyper = dict((s['hyper'].get(algo) or {}))
         protocol = dict(s['protocol'])
@@ -252,6 +348,60 @@ class Study:
         data = config.to_dict()
         data.pop('threads')
         return RunSpec(name, task, arch, algo, seed, point, data)
+
+
+def _as_list(value) -> list:
+    return value if isinstance(value, list) else [value]
+
+
+def _matches(labels: dict, where) -> bool:
+    """The report's rule (:meth:`lowg_evolution.study.report.Run.matches`): every field
+    of ``where`` holds its value, or one of its list of values."""
+    return all(labels.get(key) in _as_list(value) for key, value in (where or {}).items())
+
+
+def _where_text(where) -> str:
+    return ', '.join(f'{k}={v}' for k, v in (where or {}).items()) or 'every run'
+
+
+def _check_fields(where: str, key: str, value, fields: list[str]) -> None:
+    names = _as_list(value)
+    if not names or any(not isinstance(n, str) for n in names):
+        raise StudyError(f'{where}: {key} must be a field or a list of fields, got {value!r}')
+    for name in names:
+        if name not in fields:
+            raise StudyError(f'{where}: {key}: unknown field {name!r}; a run of this study has '
+                             f'{", ".join(fields)}')
+    if len(set(names)) != len(names):
+        raise StudyError(f'{where}: {key} lists a field twice: {value!r}')
+
+
+def _check_where(where: str, condition, fields: list[str], runs: list) -> None:
+    """``condition`` (a table's or comparison's ``where``): known fields, and every value
+    held by some run of some preset, and some run matching all of it."""
+    if condition is None:
+        return
+    if not isinstance(condition, dict) or not condition:
+        raise StudyError(f'{where}: where must map fields to a value or a list of values, '
+                         f'got {condition!r}')
+    for key, value in condition.items():
+        if key not in fields:
+            raise StudyError(f'{where}: where: unknown field {key!r}; a run of this study has '
+                             f'{", ".join(fields)}')
+        values = _as_list(value)
+        if not values:
+            raise StudyError(f'{where}: where: {key} lists no value')
+        held = []
+        for run in runs:
+            if key in run.labels and run.labels[key] not in held:
+                held.append(run.labels[key])
+        for item in values:
+            if item not in held:
+                raise StudyError(f'{where}: where: {key} {item!r} matches no run of the study '
+                                 f'({key}: {", ".join(map(str, held))})')
+    if not any(_matches(run.labels, condition) for run in runs):
+        raise StudyError(f'{where}: where {_where_text(condition)} matches no run of the '
+                         'study (each value does, not all together)')
 
 
 def _check_table(where: str, table) -> None:
