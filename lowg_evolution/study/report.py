@@ -39,12 +39,12 @@ import yaml
 
 from lowg_evolution import provenance as provenance_info
 from lowg_evolution.run_files import atomic_write_text, write_json
-from lowg_evolution.study import figures, records, stats
+from lowg_evolution.study import behaviour, figures, records, stats
 from lowg_evolution.study.runner import spec_from_manifest
 
 RESULT_COLUMNS = ('run', 'task', 'arch', 'algo', 'seed', 'grid', 'state', 'generations',
                   'final_episodes', 'median', 'mean', 'std', 'failures', 'best_fitness',
-                  'error', 'commit', 'dirty')
+                  *behaviour.GAIT_COLUMNS, 'error', 'commit', 'dirty')
 # The columns of results.csv that are not computed by the run itself (verify skips them).
 NOT_FROM_THE_RUN = ('error', 'commit', 'dirty')
 RUNS_JSON = 'runs.json'
@@ -53,7 +53,8 @@ TIMING_COLUMNS = ('run', 'generations', 'wall_s', 's_per_generation', 'env_steps
                   'env_steps_per_s', 'epoch', 's_per_epoch')
 COMPARABILITY = (
     "Absolute values cannot be compared with the thesis: the rover's fitness constants "
-    '(speed reward, energy and impact costs, survival reward: config/rover.yaml) are ours, '
+    '(speed reward, energy and impact costs, survival reward: the fitness regimes of '
+    "config/worlds.yaml, each run's in its config.yaml and final.json) are ours, "
     "since the thesis does not give them, and the benchmarks are Gymnasium's v5 tasks, "
     'not the v2 ones the thesis used (they no longer install). Compare orderings and '
     'significance, not numbers.')
@@ -384,6 +385,40 @@ class Report:
         figures.boxes(samples, self._figure(box),
                       f'{name}: final test of the best individual (all episodes, all seeds)')
         self._md(f'![{name} fitness curves]({curves})', '', f'![{name} final tests]({box})', '')
+        if any(behaviour.gait_summary(r) for r in runs):
+            self._md(f"What the rovers of {name} did: the gait metrics of every seed's "
+                     'final-test episodes (medians; cost of transport where the rover '
+                     "advanced; verdicts by lowg_rover_sim.gait's thresholds).", '')
+            self._table(behaviour.BEHAVIOUR_HEADER, behaviour.behaviour_rows(
+                {_display(k): v for k, v in configurations.items()}))
+
+    def filmstrips(self) -> None:
+        """Per configuration, the best run's first final-test episode in a few frames."""
+        configurations = {}
+        for run in self.runs:
+            configurations.setdefault(run.spec.configuration, []).append(run)
+        rows = []
+        for name, runs in configurations.items():
+            best = behaviour.best_run(runs)
+            if best is None:
+                continue
+            film = f'filmstrip_{_slug(name)}.png'
+            why = behaviour.filmstrip(best, self.out / film)
+            first = (best.final.get('gait') or {}).get('episodes', [{}])[0]
+            what = (f'{first.get("verdict", "?")}, {first.get("distance_m", 0.0):.2f} m in '
+                    f'{first.get("steps", 0)} steps')
+            if why is None:
+                self.figures.append(film)
+                rows.append([name, best.spec.name, what, f'![{name}]({film})'])
+            else:
+                rows.append([name, best.spec.name, what, f'not rendered ({why})'])
+        if rows:
+            self._md('## What the best rovers do', '',
+                     'Per configuration, the run with the best final-test median, on its first '
+                     'final-test episode: six frames from the first control step to the last '
+                     '(python -m lowg_evolution.tools.filmstrip RUN_DIR OUT.png).', '')
+            self._table(['configuration', 'best run', 'first final-test episode', 'gait'],
+                        rows)
 
     def _seeds(self, runs: list) -> int:
         counts = {}
@@ -671,6 +706,7 @@ class Report:
         self.header()
         self.verdicts()
         self.tables()
+        self.filmstrips()
         self.seeds()
         self.initial_populations()
         timing = self.timing()
@@ -711,6 +747,7 @@ def result_row(run: Run) -> dict:
         'std': repr(s['std']) if run.done else '',
         'failures': run.final.get('failures', '') if run.done else '',
         'best_fitness': repr(best) if run.done else '',
+        **behaviour.gait_row(run),
         'error': run.error,
         'commit': p['commit'] if p else '',
         'dirty': {True: 'true', False: 'false'}.get(p['dirty'], '') if p else ''}

@@ -111,6 +111,24 @@ def test_run_then_report(finished):
     assert len(timing) == 4 and all(float(r['env_steps_per_s']) > 0 for r in timing)
 
 
+def test_the_report_says_what_the_rovers_did(finished):
+    _, out, _ = finished
+    report = (out / 'report.md').read_text()
+    assert 'What the rovers of Table 8 did' in report
+    assert '| configuration | runs | speed (m/s) | body lengths/s |' in report
+    assert '## What the best rovers do' in report
+    rows = list(csv.DictReader(open(out / 'results.csv')))
+    final = records.final_result(out / 'runs' / 'moon-snn-de-s0')
+    summary = final['gait']['summary']
+    assert rows[0]['fitness'] == 'default'
+    assert float(rows[0]['speed_mps']) == summary['speed_mps']['median']
+    assert sum(int(rows[0][v]) for v in ('walks', 'stands', 'falls', 'backwards')) == 8
+    films = [line for line in report.splitlines()
+             if line.startswith('| moon-snn-de | moon-snn-de-s')]
+    assert len(films) == 1 and ('](filmstrip_moon_snn_de.png)' in films[0]
+                                or 'not rendered' in films[0])
+
+
 def test_status_and_a_finished_study_is_not_rerun(finished):
     path, out, _ = finished
     status = lowg_study('status', out)
