@@ -50,6 +50,9 @@ SLOW = (
     'lowg_evolution/test_evaluate.py::test_a_bad_genome_file_is_one_line_and_a_non_zero_exit',
     'lowg_evolution/tools/test_bench.py::test_bench_times_the_controller_driving_the_batch',
     'lowg_evolution/tools/test_render.py::test_cli_without_mujoco_gl_finds_a_backend',
+    # regenerates a committed run: 20 s of evolution and its 100-episode final test
+    'lowg_evolution/test_committed_results.py::test_the_cheapest_committed_run_regenerates_bit_'
+    'for_bit',
 )
 #: module fixtures that run whole studies: every test that uses one is slow
 SLOW_FIXTURES = (
