@@ -15,6 +15,8 @@
 #   quick  - low_gravity's quick scale (population 16, 4 episodes, 20 generations, re-test
 #            on 8 every 10, final test on 100), 12 cells x 2 seeds = 24 runs, about 20 min
 #            with --jobs 2 on 2 cores.
+#   quick_default - quick under the default fitness (standing is free, the SNN walks: the
+#            settings' effect on a gait rather than on a fall).
 #   smoke  - one seed, 2 generations of 12 on 50-step episodes.
 study: snn_ablation
 title: >-
@@ -50,6 +52,13 @@ presets:
     generations: 20
     epoch: 10
     retest_episodes: 8
+  quick_default:    # the quick preset under the default fitness, where the SNN walks
+    population: 16
+    episodes: 4
+    generations: 20
+    epoch: 10
+    retest_episodes: 8
+    fitness: default
   smoke:
     seeds: [0]
     population: 12
