@@ -11,6 +11,7 @@ and the markers of the suite, applied here by path so that the test files need n
 
 ``make test-fast`` is ``pytest -m "not ros and not ray and not slow"``; ``make test`` runs all
 but the soak. A test that takes over 10 s and is neither ROS nor Ray belongs in :data:`SLOW`.
+Every test fails after setup.cfg's ``timeout`` (300 s), the longest after theirs (:data:`LONG`).
 """
 import os
 from pathlib import Path
@@ -58,7 +59,20 @@ SLOW = (
 SLOW_FIXTURES = (
     'lowg_evolution/test_study.py::finished',
     'lowg_evolution/test_study_verify.py::study',
+    'lowg_evolution/test_study_damage.py::finished_pair',
 )
+#: a longer timeout than setup.cfg's 300 s for the longest tests (setup, call and teardown
+#: together: 90-120 s each on the loaded 2-core machine, 2026-12-20), with room for a
+#: machine loaded several times over
+LONG = {
+    'lowg_evolution/test_study_ray.py::test_ray_local_gives_the_results_of_a_run_without_ray':
+        900,
+    'lowg_evolution/test_ray_resume.py::test_the_driver_killed_then_resumed_on_a_fresh_ray_'
+    'ends_with_the_same_best': 900,
+    'lowg_evolution/test_study.py::test_run_then_report': 900,  # runs the `finished` study
+    'lowg_evolution/test_study.py::test_sigkill_then_the_same_command_gives_the_same_results':
+        900,
+}
 
 
 def _matches(relative: str, name: str, entry: str) -> bool:
@@ -89,9 +103,13 @@ def pytest_collection_modifyitems(config, items):
                 used.add(entry)
         if any(_matches(relative, name, entry) for entry in SOAK):
             item.add_marker(pytest.mark.timeout(SOAK_TIMEOUT_S))
+        for entry, seconds in LONG.items():
+            if _matches(relative, name, entry):
+                item.add_marker(pytest.mark.timeout(seconds))
+                used.add(entry)
     if not any('::' in str(arg) for arg in config.args):  # whole files were collected
         collected = {Path(item.fspath).resolve() for item in items}
-        stale = [entry for entry in SLOW + SLOW_FIXTURES if entry not in used
+        stale = [entry for entry in SLOW + SLOW_FIXTURES + tuple(LONG) if entry not in used
                  and (TEST_DIR / entry.partition('::')[0]).resolve() in collected]
         if stale:
             raise pytest.UsageError(f'test/conftest.py SLOW names tests or fixtures that do not '
