@@ -15,7 +15,7 @@ REPORTS = sorted(p for p in RESULTS.iterdir() if (p / 'report.md').is_file())
 CHEAPEST = ('epoch_timing-quick', 'moon-snn-ga-s0')  # about 20 s of evolution, then 100 episodes
 #: reports made before runs recorded their provenance, not yet regenerated (issue 22 stays
 #: open until this is empty): their rows come from no known commit
-NOT_YET_REGENERATED = {'grid_search-quick'}
+NOT_YET_REGENERATED = set()
 
 
 @pytest.mark.parametrize('report', REPORTS, ids=[p.name for p in REPORTS])
