@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lowg_evolution.study.markdown import slug
 from lowg_rover_sim.gait import VERDICTS
 
 GAIT_COLUMNS = ('fitness', 'speed_mps', 'distance_m', 'cost_of_transport', 'fall_rate',
@@ -95,3 +96,33 @@ def filmstrip(run, out: Path) -> str | None:
     except Exception as error:  # noqa: BLE001 - a missing GL driver must not stop a report
         return f'{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ""}'
     return None
+
+
+def write_filmstrips(page, runs: list) -> None:
+    """The report's "What the best rovers do": per configuration, the best run's first
+    final-test episode in six frames (``page``: a :class:`~lowg_evolution.study.markdown.
+    Page`)."""
+    groups = {}
+    for run in runs:
+        groups.setdefault(run.spec.configuration, []).append(run)
+    rows = []
+    for name, group in groups.items():
+        best = best_run(group)
+        if best is None:
+            continue
+        film = f'filmstrip_{slug(name)}.png'
+        why = filmstrip(best, page.out / film)
+        first = (best.final.get('gait') or {}).get('episodes', [{}])[0]
+        what = (f'{first.get("verdict", "?")}, {first.get("distance_m", 0.0):.2f} m in '
+                f'{first.get("steps", 0)} steps')
+        if why is None:
+            page.figures.append(film)
+            rows.append([name, best.spec.name, what, f'![{name}]({film})'])
+        else:
+            rows.append([name, best.spec.name, what, f'not rendered ({why})'])
+    if rows:
+        page.md('## What the best rovers do', '',
+                'Per configuration, the run with the best final-test median, on its first '
+                'final-test episode: six frames from the first control step to the last '
+                '(python -m lowg_evolution.tools.filmstrip RUN_DIR OUT.png).', '')
+        page.table(['configuration', 'best run', 'first final-test episode', 'gait'], rows)

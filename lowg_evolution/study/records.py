@@ -24,7 +24,7 @@ import yaml
 
 from lowg_evolution.provenance import sessions_of
 from lowg_evolution.run_files import write_json
-from lowg_evolution.study.spec import StudyError
+from lowg_evolution.study.spec import RunSpec, StudyError
 from lowg_evolution.study.worker import LOCK_NAME
 
 MANIFEST = 'study.json'
@@ -36,6 +36,18 @@ def run_dir(out: Path, name: str) -> Path:
 
 
 MANIFEST_RUN_KEYS = ('name', 'task', 'arch', 'algo', 'seed', 'point', 'config')
+
+
+def spec_from_manifest(entry: dict) -> RunSpec:
+    """The :class:`RunSpec` of one entry of study.json's ``runs``."""
+    return RunSpec(entry['name'], entry['task'], entry['arch'], entry['algo'], entry['seed'],
+                   tuple((k, v) for k, v in entry['point']), entry['config'])
+
+
+def manifest_entry(spec: RunSpec) -> dict:
+    """The entry of study.json's ``runs`` for ``spec`` (:func:`spec_from_manifest` reads it)."""
+    return {'name': spec.name, 'task': spec.task, 'arch': spec.arch, 'algo': spec.algo,
+            'seed': spec.seed, 'point': [list(p) for p in spec.point], 'config': spec.config}
 
 
 class DamagedFileError(StudyError):

@@ -27,7 +27,8 @@ import tempfile
 
 from lowg_evolution import provenance
 from lowg_evolution.run_files import write_config
-from lowg_evolution.study.report import NOT_FROM_THE_RUN, result_row, Run, RUNS_JSON
+from lowg_evolution.study.provenance_section import RUNS_JSON
+from lowg_evolution.study.results import NOT_FROM_THE_RUN, result_row, Run
 from lowg_evolution.study.spec import RunSpec
 from lowg_rover_sim.cli import UserError
 
