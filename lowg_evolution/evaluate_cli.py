@@ -318,11 +318,11 @@ def main(argv=None) -> int:
             print(f'Welch t-test {pair}: p = {p:.3g}')
     failed = None
     if args.boxplot:
-        from lowg_evolution import plots
+        from lowg_evolution.study import figures
 
         try:
-            plots.plot_boxes({r['label']: r['returns'] for r in results.values()},
-                             args.boxplot, f'{args.episodes} episodes, seed {args.seed}')
+            figures.plot_boxes({r['label']: r['returns'] for r in results.values()},
+                               args.boxplot, f'{args.episodes} episodes, seed {args.seed}')
             print(f'box plot: {args.boxplot}')
         except (OSError, ValueError) as error:  # the results are still written below
             failed = f'cannot write the box plot {args.boxplot}: {error}'

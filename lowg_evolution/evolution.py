@@ -48,7 +48,6 @@ import numpy as np
 
 from lowg_evolution import optimizers, provenance
 from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
-from lowg_evolution.plots import plot_fitness
 from lowg_evolution.run_config import RunConfig
 from lowg_evolution.run_files import (
     HISTORY_COLUMNS,
@@ -62,6 +61,7 @@ from lowg_evolution.run_files import (
     write_json,
     write_population_fitness,
 )
+from lowg_evolution.study.figures import plot_fitness
 from lowg_rover_sim.cli import UserError
 from lowg_rover_sim.gait import summarise
 from lowg_rover_sim.tasks import make_task

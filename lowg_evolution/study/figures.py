@@ -1,9 +1,12 @@
-"""The report's figures (matplotlib, Agg; PNG written atomically).
+"""The project's figures (matplotlib, Agg, imported on first use; PNG written atomically).
 
-Fitness curves (best fitness over generations, the thesis' Figs 11, 13, 15, 18, 23, 25,
-28, 36), box plots of the final tests (Figs 12, 14, 16, 17, 19, 22, 24, 27, 29, 37, 38),
-initial-population distributions (Figs 26, 31, 35), the grid search's top 12 (Figs 32-34)
-and the time per epoch (Table 16).
+A run's (:mod:`lowg_evolution.evolution`, ``lowg-evaluate --boxplot``): its fitness over
+generations (:func:`plot_fitness`) and box plots of final tests (:func:`plot_boxes`),
+thesis 4.4. A study report's (:mod:`lowg_evolution.study.report`): fitness curves (best
+fitness over generations, the thesis' Figs 11, 13, 15, 18, 23, 25, 28, 36), box plots of
+the final tests (Figs 12, 14, 16, 17, 19, 22, 24, 27, 29, 37, 38), initial-population
+distributions (Figs 26, 31, 35), the grid search's top 12 (Figs 32-34) and the time per
+epoch (Table 16).
 """
 import io
 from pathlib import Path
@@ -93,3 +96,35 @@ def bars(values: dict, path: Path, title: str, ylabel: str) -> None:
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3, axis='y')
     _save(fig, path)
+
+
+def plot_fitness(rows: list[dict], path: Path, title: str) -> None:
+    """A run's best and mean fitness per generation (history.csv's ``rows``); epoch
+    re-tests as markers."""
+    plt = _pyplot()
+    gens = [r['generation'] for r in rows]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(gens, [r['best'] for r in rows], label='best', color='tab:red')
+    ax.plot(gens, [r['mean'] for r in rows], label='mean', color='tab:blue', alpha=0.8)
+    retests = [(r['generation'], r['retest_best']) for r in rows if r.get('retest_best') != '']
+    if retests:
+        ax.scatter(*zip(*retests), marker='D', color='black', zorder=3,
+                   label='epoch re-test (best)')
+    ax.set_xlabel('generation')
+    ax.set_ylabel('fitness (mean episode return)')
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    _save(fig, Path(path))
+
+
+def plot_boxes(returns: dict[str, list[float]], path: Path, title: str) -> None:
+    """One box per genome of its per-episode returns (``lowg-evaluate --plot``)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(max(4, 1.6 * len(returns)), 4))
+    ax.boxplot(list(returns.values()))
+    ax.set_xticks(range(1, len(returns) + 1), list(returns), rotation=15)
+    ax.set_ylabel('episode return')
+    ax.set_title(title)
+    ax.grid(alpha=0.3, axis='y')
+    _save(fig, Path(path))

@@ -109,12 +109,12 @@ def test_a_bad_boxplot_path_is_refused_before_the_evaluation(tmp_path, capsys):
 def test_the_json_is_written_when_the_box_plot_fails(tmp_path, capsys, monkeypatch):
     import errno
 
-    from lowg_evolution import plots
+    from lowg_evolution.study import figures
 
     def full_disk(*args, **kwargs):  # fault injection: the disk fills while plotting
         raise OSError(errno.ENOSPC, 'No space left on device')
 
-    monkeypatch.setattr(plots, 'plot_boxes', full_disk)
+    monkeypatch.setattr(figures, 'plot_boxes', full_disk)
     a, b = genome_file(tmp_path / 'a.npz', 0), genome_file(tmp_path / 'b.npz', 1)
     assert main(['--genome', str(a), str(b), '--episodes', '2', '--steps', '20', '--json',
                  '--boxplot', str(tmp_path / 'box.png')]) == 1
@@ -159,15 +159,15 @@ def test_welch_p_value_is_scipys_on_the_same_returns(tmp_path, capsys):
 
 
 def test_one_box_per_genome_labelled_by_its_run_directory(tmp_path, capsys, monkeypatch):
-    from lowg_evolution import plots
+    from lowg_evolution.study import figures
 
     paths = []
     for name, seed in (('ga_seed0', 0), ('de_seed0', 1), ('de_seed1', 2)):
         (tmp_path / 'runs' / name).mkdir(parents=True)
         paths.append(genome_file(tmp_path / 'runs' / name / 'best.npz', seed))
     boxes = {}
-    real = plots.plot_boxes
-    monkeypatch.setattr(plots, 'plot_boxes',
+    real = figures.plot_boxes
+    monkeypatch.setattr(figures, 'plot_boxes',
                         lambda returns, path, title: (boxes.update(returns),
                                                       real(returns, path, title)))
     box = tmp_path / 'box.png'
