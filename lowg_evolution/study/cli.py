@@ -20,8 +20,9 @@ from pathlib import Path
 import shlex
 import sys
 
+from lowg_evolution.study.progress import format_seconds, study_status
 from lowg_evolution.study.records import read_manifest
-from lowg_evolution.study.runner import format_seconds, run_study, study_status
+from lowg_evolution.study.runner import run_study
 from lowg_evolution.study.spec import load_study
 from lowg_rover_sim.cli import cli_errors, ros_args_stripped
 

@@ -1,4 +1,4 @@
-"""``lowg-study run`` and ``status``: a study's runs, one after another or N at a time.
+"""``lowg-study run``: a study's runs, one after another or N at a time.
 
 Each run is an ordinary lowg-evolve run directory ``DIR/runs/<name>``, evolved by a worker
 subprocess (:mod:`lowg_evolution.study.worker`) from ``DIR/configs/<name>.yaml``.
@@ -10,13 +10,14 @@ command started again carries on. A failed run is recorded in ``DIR/failures.jso
 its error; the others go on.
 
 With ``ray`` (``--ray local|auto|HOST:PORT``) each run is a Ray task instead of a local
-subprocess (:class:`RayRun`): the task starts the same worker on whichever node has
-``threads`` CPUs free, so results are the same as without Ray. The run directories must be
-on storage that every node sees at the same path (with ``--ray local``: this machine). A
-task whose worker process or node dies is retried (``RAY_TASK_RETRIES``) and resumes from
-the checkpoint; a killed driver takes its tasks with it (Ray ends a dead driver's tasks,
-and the worker dies with its Ray worker process), and the same command resumes as ever.
-Ray is imported only when ``ray`` is given.
+subprocess (:mod:`lowg_evolution.study.launch`): the task starts the same worker on
+whichever node has ``threads`` CPUs free, so results are the same as without Ray. The run
+directories must be on storage that every node sees at the same path (with ``--ray
+local``: this machine). A task whose worker process or node dies is retried and resumes
+from the checkpoint; a killed driver takes its tasks with it (Ray ends a dead driver's
+tasks, and the worker dies with its Ray worker process), and the same command resumes as
+ever. Ray is imported only when ``ray`` is given. The time estimate printed before the
+runs start, and ``lowg-study status``: :mod:`lowg_evolution.study.progress`.
 """
 import fcntl
 import os
@@ -26,97 +27,14 @@ import subprocess
 import sys
 import time
 
-from lowg_evolution.run_files import write_config, write_json
+from lowg_evolution.run_files import write_json
 from lowg_evolution.study import records
+from lowg_evolution.study.launch import connect_ray, RAY_TASK_RETRIES, RayRun, start_local
+from lowg_evolution.study.progress import estimate, format_seconds
 from lowg_evolution.study.spec import RunSpec, Study, StudyError
 from lowg_evolution.study.worker import run_here
 
-PROBE_STEPS = 100      # episode length of the throughput probe
-RUN_OVERHEAD_S = 4.0   # a worker's start (interpreter, imports, envs), measured on 2 cores
-RAY_TASK_RETRIES = 3   # how often a run's Ray task may lose its process or node
 
-
-def spec_from_manifest(entry: dict) -> RunSpec:
-    return RunSpec(entry['name'], entry['task'], entry['arch'], entry['algo'], entry['seed'],
-                   tuple((k, v) for k, v in entry['point']), entry['config'])
-
-
-def manifest_entry(spec: RunSpec) -> dict:
-    return {'name': spec.name, 'task': spec.task, 'arch': spec.arch, 'algo': spec.algo,
-            'seed': spec.seed, 'point': [list(p) for p in spec.point], 'config': spec.config}
-
-
-def format_seconds(seconds: float) -> str:
-    if seconds != seconds:  # NaN
-        return 'unknown'
-    seconds = max(0.0, float(seconds))
-    if seconds < 90:
-        return f'{seconds:.0f} s'
-    if seconds < 5400:
-        return f'{seconds / 60:.1f} min'
-    return f'{seconds / 3600:.1f} h'
-
-
-# -- throughput ------------------------------------------------------------------------------
-def recorded_rates(out: Path, specs: list[RunSpec]) -> dict:
-    """Budget steps per second by (task, arch), from the runs' own history.csv records."""
-    totals = {}
-    for spec in specs:
-        rows = records.history_or_empty(records.run_dir(out, spec.name))
-        if not rows or not rows[-1]['wall_s'] > 0:
-            continue
-        done = len(rows)
-        steps = spec.budget_steps(generations=done, final=False)
-        key = (spec.task, spec.arch)
-        s, w = totals.get(key, (0, 0.0))
-        totals[key] = (s + steps, w + rows[-1]['wall_s'])
-    return {key: s / w for key, (s, w) in totals.items() if w > 0}
-
-
-def probe_rates(shapes: dict, threads: int | None) -> dict:
-    """Budget steps per second by (task, arch), timed on one batch of the shape its runs
-    evaluate (``shapes``: (task, arch) -> (individuals, episodes)) for ``PROBE_STEPS``
-    steps, warm (after one untimed evaluation). The shape matters: a step of the batch
-    costs about the same for 2 episodes as for 8 (the controllers' weights are read once
-    per individual). Random controllers end episodes early, so evolved ones run slower."""
-    import numpy as np
-
-    from lowg_evolution.evaluation import BatchEvaluator
-    from lowg_rover_sim.tasks import make_task
-    from lowg_snn_controller import make_policy
-
-    rates = {}
-    for (task_name, arch), (individuals, episodes) in shapes.items():
-        task = make_task(task_name)
-        policy = make_policy(arch, task.obs_dim, task.act_dim, {})
-        genomes = policy.init_genomes(np.random.default_rng(0), individuals)
-        evaluator = BatchEvaluator(task_name, policy, threads=threads, steps=PROBE_STEPS)
-        try:
-            evaluator.evaluate(genomes, np.arange(episodes) + 1)
-            start = time.perf_counter()
-            evaluator.evaluate(genomes, np.arange(episodes) + 1 + episodes)
-            wall = time.perf_counter() - start
-        finally:
-            evaluator.close()
-        rates[task_name, arch] = individuals * episodes * PROBE_STEPS / max(wall, 1e-6)
-    return rates
-
-
-def remaining_seconds(out: Path, spec: RunSpec, rates: dict) -> float:
-    """Seconds left for ``spec`` at its (task, arch) rate (any rate's mean when unknown)."""
-    if records.is_done(records.run_dir(out, spec.name), spec.config):
-        return 0.0
-    rate = rates.get((spec.task, spec.arch))
-    if rate is None:
-        if not rates:
-            return float('nan')
-        rate = sum(rates.values()) / len(rates)
-    done = len(records.history_or_empty(records.run_dir(out, spec.name)))
-    left = spec.budget_steps() - spec.budget_steps(generations=done, final=False)
-    return left / rate
-
-
-# -- the run loop ------------------------------------------------------------------------------
 def _lock_study(out: Path):
     lock = open(out / '.study.lock', 'w')  # noqa: SIM115 - held while the study runs
     try:
@@ -186,7 +104,7 @@ def run_study(study: Study, preset: str, out: Path, *, jobs: int = 1,
         write_json(out / records.MANIFEST, {
             'study': study.name, 'study_file': str(study.path), 'preset': preset,
             'command': command, 'jobs': jobs, 'definition': study.data,
-            'runs': [manifest_entry(s) for s in specs]})
+            'runs': [records.manifest_entry(s) for s in specs]})
         (out / 'configs').mkdir(exist_ok=True)
         (out / 'logs').mkdir(exist_ok=True)
         (out / 'runs').mkdir(exist_ok=True)
@@ -213,115 +131,15 @@ def run_study(study: Study, preset: str, out: Path, *, jobs: int = 1,
 def _estimate_and_run(out: Path, specs: list[RunSpec], pending: list[RunSpec], jobs: int,
                       per_job: int, progress: bool, start=None) -> int:
     """Print the estimated time, then run ``pending`` (``start``: how a run starts)."""
-    rates = recorded_rates(out, specs)
-    shapes = {}  # unrecorded (task, arch) -> the generation batch of its first pending run
-    for spec in pending:
-        if (spec.task, spec.arch) not in rates:
-            shapes.setdefault((spec.task, spec.arch),
-                              (spec.new_per_generation(), spec.config['episodes']))
-    missing = sorted(shapes)
-    source = 'the records of the runs so far'
-    if missing:
-        rates.update(probe_rates(shapes, per_job))
-        source = (f'a {PROBE_STEPS}-step probe of {len(missing)} task/arch pair(s)'
-                  + (' and the records so far' if len(missing) < len(rates) else ''))
-    seconds = sum(remaining_seconds(out, s, rates) + RUN_OVERHEAD_S
-                  for s in pending) / jobs
+    seconds, source = estimate(out, specs, pending, jobs, per_job)
     print(f'estimated time: {format_seconds(seconds)} (from {source}; evolved '
           'controllers survive longer than random ones, so take it as a lower bound)',
           flush=True)
-    return _run_pending(out, pending, jobs, per_job, progress, start=start or _start)
-
-
-def connect_ray(address: str, *, cpus: int, per_job: int):
-    """A checked :class:`~lowg_evolution.ray_evaluation.RaySession` (the project and its
-    versions on every node; a node with ``per_job`` CPUs), closed again on failure."""
-    from lowg_evolution.ray_evaluation import RaySession
-
-    session = RaySession(address, cpus=cpus)
-    try:
-        nodes = session.check_nodes()
-        most = max((int(n.get('Resources', {}).get('CPU', 0)) for n in nodes), default=0)
-        if most < per_job:
-            raise StudyError(f'a run needs {per_job} CPUs and no node of the Ray cluster '
-                             f'{address!r} has more than {most}; give fewer --threads or '
-                             'more --jobs')
-        print(f'ray: {len(nodes)} node(s), {session.cpus()} CPUs; run directories must be '
-              'on storage every node sees', flush=True)
-        return session
-    except BaseException:
-        session.close()
-        raise
-
-
-class RayRun:
-    """One run as a Ray task, with the part of Popen's interface the run loop uses
-    (``poll``, ``wait``, ``kill``). The task (:func:`~lowg_evolution.study.worker.run_here`)
-    reserves ``per_job`` CPUs; a task Ray gave up on is an exit status of 1, its error
-    appended to the run's log. Always quiet: a task's output goes nowhere but the log."""
-
-    def __init__(self, ray, task, out: Path, spec: RunSpec, per_job: int, quiet: bool):
-        self.ray = ray
-        self.log = out / 'logs' / f'{spec.name}.log'
-        arguments = _worker_arguments(out.resolve(), spec, per_job, quiet=True)
-        self.ref = task.options(num_cpus=per_job).remote(arguments, True)
-        self.code = None
-        self.cancelled = False
-
-    def poll(self) -> int | None:
-        if self.code is None:
-            ready, _ = self.ray.wait([self.ref], timeout=0)
-            if ready:
-                try:
-                    self.code = int(self.ray.get(self.ref))
-                except self.ray.exceptions.RayError as error:
-                    self.code = 1
-                    if self.cancelled:
-                        return self.code
-                    line = str(error).strip().splitlines()[0] if str(error).strip() else ''
-                    with open(self.log, 'a', encoding='utf-8') as log:
-                        log.write(f'\nray: error: the task failed ({type(error).__name__}: '
-                                  f'{line})\n')
-        return self.code
-
-    def wait(self, timeout: float) -> int:
-        """Cancel the task (its worker checkpoints and exits) and wait for it."""
-        if self.poll() is None and not self.cancelled:
-            self.cancelled = True
-            self.ray.cancel(self.ref)
-        ready, _ = self.ray.wait([self.ref], timeout=timeout)
-        if not ready:
-            raise subprocess.TimeoutExpired('ray task', timeout)
-        return self.poll()
-
-    def kill(self) -> None:
-        try:
-            self.ray.cancel(self.ref, force=True)
-        except Exception:  # noqa: BLE001 - a finished task or a gone cluster is fine
-            pass
-
-
-def _worker_arguments(out: Path, spec: RunSpec, per_job: int, quiet: bool) -> list[str]:
-    """The worker's arguments but ``--parent``; writes the run's config, empties its log."""
-    config_path = out / 'configs' / f'{spec.name}.yaml'
-    write_config(config_path, spec.config)
-    log = out / 'logs' / f'{spec.name}.log'
-    log.write_text('', encoding='utf-8')
-    arguments = ['--log', str(log), '--out', str(records.run_dir(out, spec.name)), '--',
-                 '--config', str(config_path), '--threads', str(per_job)]
-    if quiet:
-        arguments.append('--no-progress')
-    return arguments
-
-
-def _start(out: Path, spec: RunSpec, per_job: int, quiet: bool) -> subprocess.Popen:
-    command = [sys.executable, '-m', 'lowg_evolution.study.worker',
-               '--parent', str(os.getpid()), *_worker_arguments(out, spec, per_job, quiet)]
-    return subprocess.Popen(command, stdout=subprocess.DEVNULL if quiet else None)
+    return _run_pending(out, pending, jobs, per_job, progress, start=start or start_local)
 
 
 def _run_pending(out: Path, pending: list[RunSpec], jobs: int, per_job: int,
-                 progress: bool, start=_start) -> int:
+                 progress: bool, start=start_local) -> int:
     failures = records.read_failures(out)
     queue = list(pending)
     running = {}
@@ -376,37 +194,3 @@ def _run_pending(out: Path, pending: list[RunSpec], jobs: int, per_job: int,
         return 1
     print(f'all runs done; report with: lowg-study report {shlex.quote(str(out))}')
     return 0
-
-
-# -- status ----------------------------------------------------------------------------------
-def study_status(out: Path) -> list[dict]:
-    """Per run: name, state (done / running / damaged / failed / pending), generations,
-    seconds left; a damaged run's error says which of its files is damaged."""
-    out = Path(out)
-    manifest = records.read_manifest(out)
-    specs = [spec_from_manifest(e) for e in manifest['runs']]
-    failures = records.read_failures(out)
-    rates = recorded_rates(out, specs)
-    rows = []
-    for spec in specs:
-        directory = records.run_dir(out, spec.name)
-        done_generations = len(records.history_or_empty(directory))
-        damaged = records.damage(directory)
-        if records.is_done(directory, spec.config):
-            state = 'done'
-        elif records.is_running(directory):
-            state = 'running'
-        elif damaged:
-            state = 'damaged'
-        elif spec.name in failures:
-            state = 'failed'
-        else:
-            state = 'pending'
-        rows.append({'name': spec.name, 'state': state, 'generations': done_generations,
-                     'of': spec.config['generations'],
-                     'seconds_left': remaining_seconds(out, spec, rates)
-                     + (RUN_OVERHEAD_S if state in ('pending', 'damaged') else 0.0),
-                     'error': failures.get(spec.name, '') if state == 'failed' else
-                     'damaged ' + '; '.join(damaged) + ' (lowg-study run repairs it)'
-                     if state == 'damaged' else ''})
-    return rows
