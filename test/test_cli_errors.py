@@ -5,7 +5,7 @@ import pytest
 
 from lowg_evolution.evolution import RunDirError
 from lowg_evolution.optimizers import OptimizerConfigError
-from lowg_evolution.study.spec import StudyError
+from lowg_evolution.study.records import StudyError
 from lowg_rover_sim.cli import cli_errors, UserError
 from lowg_rover_sim.tasks import UnknownTaskError
 from lowg_rover_sim.typed_config import ConfigError

@@ -15,7 +15,8 @@ import sys
 
 from lowg_evolution.run_files import write_config
 from lowg_evolution.study import records
-from lowg_evolution.study.spec import RunSpec, StudyError
+from lowg_evolution.study.records import StudyError
+from lowg_evolution.study.spec import RunSpec
 
 RAY_TASK_RETRIES = 3   # how often a run's Ray task may lose its process or node
 

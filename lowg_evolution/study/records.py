@@ -24,8 +24,9 @@ import yaml
 
 from lowg_evolution.provenance import sessions_of
 from lowg_evolution.run_files import write_json
-from lowg_evolution.study.spec import RunSpec, StudyError
+from lowg_evolution.study.spec import RunSpec
 from lowg_evolution.study.worker import LOCK_NAME
+from lowg_rover_sim.cli import UserError
 
 MANIFEST = 'study.json'
 FAILURES = 'failures.json'
@@ -33,6 +34,12 @@ FAILURES = 'failures.json'
 
 def run_dir(out: Path, name: str) -> Path:
     return Path(out) / 'runs' / name
+
+
+class StudyError(UserError):
+    """A study directory or a ``lowg-study`` command that cannot go on (another run working
+    in it, another study's directory, a bad ``--jobs``); the message is one line. A study
+    file's mistakes are :class:`~lowg_rover_sim.typed_config.ConfigError`."""
 
 
 MANIFEST_RUN_KEYS = ('name', 'task', 'arch', 'algo', 'seed', 'point', 'config')

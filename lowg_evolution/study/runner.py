@@ -31,7 +31,8 @@ from lowg_evolution.run_files import write_json
 from lowg_evolution.study import records
 from lowg_evolution.study.launch import connect_ray, RAY_TASK_RETRIES, RayRun, start_local
 from lowg_evolution.study.progress import estimate, format_seconds
-from lowg_evolution.study.spec import RunSpec, Study, StudyError
+from lowg_evolution.study.records import StudyError
+from lowg_evolution.study.spec import RunSpec, Study
 from lowg_evolution.study.worker import run_here
 
 

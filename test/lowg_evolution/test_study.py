@@ -18,7 +18,8 @@ import yaml
 
 from lowg_evolution.study import records, stats
 from lowg_evolution.study.cli import main
-from lowg_evolution.study.spec import load_study, StudyError
+from lowg_evolution.study.spec import load_study
+from lowg_rover_sim.typed_config import ConfigError
 
 REPO = Path(__file__).resolve().parents[2]
 STUDIES = sorted((REPO / 'config' / 'studies').glob('*.yaml'))
@@ -199,11 +200,11 @@ def test_a_failing_run_is_reported_and_the_others_finish(tmp_path):
     ({'presets': {'thesis': {}, 'quick': {}, 'smoke': {'sigma': 1}}}, 'unknown setting(s) sigma'),
     ({'hyper': {'de': {'scale': 0.5}}}, "unknown hyperparameter(s) for 'de': scale"),
     ({'seeds': [0, 0]}, 'lists a value twice'),
-    ({'colour': 'red'}, 'unknown key(s) colour'),
+    ({'colour': 'red'}, "unknown key 'colour'"),
 ])
 def test_bad_studies_are_refused_in_one_line(tmp_path, capsys, change, message):
     path = study_file(tmp_path, {**TINY, **change})
-    with pytest.raises(StudyError) as error:
+    with pytest.raises(ConfigError) as error:
         load_study(path)
     assert message in str(error.value) and '\n' not in str(error.value)
     assert main(['run', str(path), '--preset', 'smoke', '--out', str(tmp_path / 'out')]) == 2

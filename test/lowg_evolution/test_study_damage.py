@@ -14,7 +14,8 @@ from tiny_study import TINY
 import yaml
 
 from lowg_evolution.study.cli import main
-from lowg_evolution.study.spec import load_study, StudyError
+from lowg_evolution.study.spec import load_study
+from lowg_rover_sim.typed_config import ConfigError
 
 REPO = Path(__file__).resolve().parents[2]
 # two runs of one configuration: a damaged one and one that must stay untouched
@@ -69,7 +70,7 @@ CLAIM = TINY['comparisons'][0]  # by arch, order [snn, mlp], per algo
 def test_tables_comparisons_and_hyper_are_checked_before_any_run(tmp_path, capsys, change,
                                                                   message):
     path = study_file(tmp_path, {**TINY, **change})
-    with pytest.raises(StudyError) as error:
+    with pytest.raises(ConfigError) as error:
         load_study(path)
     assert message in str(error.value) and '\n' not in str(error.value), str(error.value)
     assert main(['run', str(path), '--preset', 'smoke', '--out', str(tmp_path / 'out')]) == 2
@@ -84,7 +85,7 @@ def test_the_grid_fields_are_labels_and_their_values_are_checked(tmp_path):
     study = load_study(study_file(tmp_path / 'good', grid))
     assert study.label_fields == ['task', 'arch', 'algo', 'seed', 'fitness']
     walk = {**grid, 'tables': [{**TABLE, 'where': {'fitness': 'walk'}}]}  # a regime, unrun
-    with pytest.raises(StudyError, match="where: fitness 'walk' matches no run"):
+    with pytest.raises(ConfigError, match="where: fitness 'walk' matches no run"):
         load_study(study_file(tmp_path / 'walk', walk))
     apart = {**grid, 'tables': [{**TABLE, 'where': {'fitness': 'thesis', 'arch': 'mlp',
                                                      'seed': 0}}]}
