@@ -29,9 +29,9 @@ import time
 import numpy as np
 
 from lowg_rover_sim.cli import GraphError, GraphTimeoutError
-
-SIM = 'lowg_sim'
-CONTROLLER = 'lowg_controller'
+from lowg_rover_sim.sim_parameters import NODE_NAME as SIM
+from lowg_rover_sim.spec import EPISODE_RESULT_TOPIC
+from lowg_snn_controller.controller_parameters import NODE_NAME as CONTROLLER
 
 
 class GraphClient:
@@ -75,7 +75,7 @@ class GraphClient:
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._results = {}
-        self.node.create_subscription(Float64MultiArray, f'{self.sim}/episode_result',
+        self.node.create_subscription(Float64MultiArray, f'{self.sim}/{EPISODE_RESULT_TOPIC}',
                                       self._on_result, qos)
 
     def _on_result(self, msg):

@@ -49,22 +49,32 @@ from rosbags.typesys import get_typestore, Stores
 import yaml
 
 from lowg_rover_sim.cli import UserError
+from lowg_rover_sim.spec import (
+    BODY_FRAME,
+    CLOCK_TOPIC,
+    COMMAND_TOPIC,
+    IMU_TOPIC,
+    JOINT_STATES_TOPIC,
+    ODOM_FRAME,
+    ODOM_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
+    TF_TOPIC,
+)
 
 TASK_KEY = 'lowg.task'
 """The ``custom_data`` key of metadata.yaml that holds the task a bag was recorded on."""
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 BAG_VERSION = 9
-ODOM_FRAME = 'odom'
-BODY_FRAME = 'base_link'
 
-JOINT_STATES = '/joint_states'
-IMU = '/imu'
-COMMANDS = '/effort_controller/commands'
-CLOCK = '/clock'
-ODOM = '/odom'
-TF = '/tf'
-ROBOT_DESCRIPTION = '/robot_description'
+# the topics as the sim node publishes them outside a namespace (names: the spec's)
+JOINT_STATES = '/' + JOINT_STATES_TOPIC
+IMU = '/' + IMU_TOPIC
+COMMANDS = '/' + COMMAND_TOPIC
+CLOCK = '/' + CLOCK_TOPIC
+ODOM = '/' + ODOM_TOPIC
+TF = '/' + TF_TOPIC
+ROBOT_DESCRIPTION = '/' + ROBOT_DESCRIPTION_TOPIC
 
 TOPICS = {
     JOINT_STATES: 'sensor_msgs/msg/JointState',

@@ -37,9 +37,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lowg_rover_sim.spec import stamp_text
+
 LOCKSTEP = 'lockstep'
 REALTIME = 'realtime'
 MODES = (LOCKSTEP, REALTIME)
+COMMAND_TIMEOUT_S = 0.5
+"""Default: real time, zero efforts after this long without a command (s); lockstep, a
+reset stops waiting for the command of the old episode's observation after it."""
 
 
 @dataclass(frozen=True)
@@ -68,8 +73,9 @@ class Publish:
 
 
 def stamp_label(nanoseconds: int) -> str:
-    """``<sec>.<nanosec, 9 digits>``: how a command names the observation it answers."""
-    return f'{nanoseconds // 1_000_000_000}.{nanoseconds % 1_000_000_000:09d}'
+    """:func:`lowg_rover_sim.spec.stamp_text` of a time in ns: how a command names the
+    observation it answers."""
+    return stamp_text(nanoseconds // 1_000_000_000, nanoseconds % 1_000_000_000)
 
 
 class SimLoop:
@@ -78,7 +84,8 @@ class SimLoop:
     whether an offered observation has its subscribers (lockstep)."""
 
     def __init__(self, env, mode: str = LOCKSTEP, *, listening=None, episode_seed: int = 0,
-                 max_steps: int = 0, step_count: int = 1, command_timeout_s: float = 0.5):
+                 max_steps: int = 0, step_count: int = 1,
+                 command_timeout_s: float = COMMAND_TIMEOUT_S):
         if mode not in MODES:
             raise ValueError(f'mode {mode!r}: expected lockstep or realtime')
         self.env = env

@@ -1,6 +1,8 @@
 """The simulation node: one rover (``make_vec(task, 1)``) on the ROS 2 graph.
 
-``ros2 run lowg_rover_sim sim --task moon`` / ``lowg-sim --task moon [--mode realtime]``.
+``ros2 run lowg_rover_sim sim --task moon`` / ``lowg-sim --task moon [--mode realtime]``
+(:mod:`lowg_rover_sim.sim_main`; its parameters: :mod:`lowg_rover_sim.sim_parameters`,
+the table in ``docs/ros.md``).
 
 A thin adapter: the episode logic (lockstep, real time, pause, step, reset, watchdog) is
 :class:`lowg_rover_sim.sim_loop.SimLoop`, which has no ROS in it; this node turns
@@ -8,7 +10,8 @@ messages, service calls and timer ticks into its events and publishes what it re
 :func:`lowg_rover_sim.node_runner.run_node` runs it (signals, teardown).
 
 Publishes (per control step, reliable, depth 10; stamps are sim time; names relative,
-so that ``--ros-args -r __ns:=/rover_1`` moves them all under ``/rover_1``):
+so that ``--ros-args -r __ns:=/rover_1`` moves them all under ``/rover_1``;
+names from :mod:`lowg_rover_sim.spec`):
 ``/joint_states`` (sensor_msgs/JointState, ``ACTUATED_JOINTS`` order, effort = the command
 applied), ``/imu`` (sensor_msgs/Imu, frame ``base_link``), ``/clock``
 (rosgraph_msgs/Clock), ``/odom`` (nav_msgs/Odometry, ``odom`` -> ``base_link``) and
@@ -62,25 +65,55 @@ Modes (``mode``, fixed at start):
   parameter). The sim time on /clock goes back to 0 at each reset: the controller uses
   this to start its own episode.
 """
-import argparse
 import array
 import sys
 
+from builtin_interfaces.msg import Time
+from nav_msgs.msg import Odometry
 import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+from std_srvs.srv import SetBool, Trigger
 
-from lowg_rover_sim.sim_loop import MODES, Publish
-from lowg_rover_sim.spec import ALL_ROVER_TASKS
+from lowg_rover_sim.efforts import clamp_to_limits
+from lowg_rover_sim.resources import resource_path
+from lowg_rover_sim.ros_parameters import declare
+from lowg_rover_sim.sim_loop import Publish, REALTIME, SimLoop
+from lowg_rover_sim.sim_parameters import NODE_NAME, SIM_PARAMETERS
+from lowg_rover_sim.spec import (
+    ACTUATED_JOINTS,
+    answered_stamp,
+    BODY_FRAME,
+    CLOCK_TOPIC,
+    COMMAND_TOPIC,
+    EPISODE_RESULT_TOPIC,
+    IMU_TOPIC,
+    JOINT_STATES_TOPIC,
+    ODOM_FRAME,
+    ODOM_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
+    TF_TOPIC,
+)
+from lowg_rover_sim.telemetry import telemetry_from_env
+from lowg_rover_sim.vec_env import make_vec
 
-ROVER_TASKS = ALL_ROVER_TASKS
+try:
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+except ImportError:  # no tf2_msgs outside a ROS install: no live /tf
+    TFMessage = None
+
+__all__ = ['check_command', 'command_stamp', 'NODE_NAME', 'RESULT_LABEL', 'SimNode']
+
 RESULT_LABEL = 'return|length|failure|episode_seed|episode_id'
-NODE_NAME = 'lowg_sim'
-#: realtime mode: the IMU's stamp after the joint states' (see the module docstring)
-DEFAULT_IMU_STAMP_OFFSET_S = 0.003
 
 
-def _time_msg(nanoseconds: int):
-    from builtin_interfaces.msg import Time
-
+def _time_msg(nanoseconds: int) -> Time:
     return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
 
 
@@ -90,20 +123,16 @@ def _doubles(values) -> array.array:
     return out
 
 
-COMMAND_STAMP_PREFIX = 'efforts@'
-
-
 def command_stamp(msg) -> str | None:
     """The observation stamp a command answers, if its sender put it in the first layout
-    dimension's label (``efforts@<sec>.<nanosec>``, as our controller does); None for
-    plain commands, which are taken as the answer to the current observation."""
+    dimension's label (:func:`lowg_rover_sim.spec.efforts_label`, as our controller
+    does); None for plain commands, which are taken as the answer to the current
+    observation."""
     try:
         label = msg.layout.dim[0].label if msg.layout.dim else ''
     except (AttributeError, IndexError):
         return None
-    if not label.startswith(COMMAND_STAMP_PREFIX):
-        return None
-    return label[len(COMMAND_STAMP_PREFIX):]
+    return answered_stamp(label)
 
 
 def check_command(data, size: int) -> str | None:
@@ -116,391 +145,266 @@ def check_command(data, size: int) -> str | None:
     return None
 
 
-def _make_node_class():
-    from nav_msgs.msg import Odometry
-    from rcl_interfaces.msg import (
-        FloatingPointRange,
-        IntegerRange,
-        ParameterDescriptor,
-        SetParametersResult,
-    )
-    from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-    from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from rosgraph_msgs.msg import Clock
-    from sensor_msgs.msg import Imu, JointState
-    from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
-    from std_srvs.srv import SetBool, Trigger
+class SimNode(Node):
+    """The sim node (see the module docstring)."""
 
-    from lowg_rover_sim.efforts import clamp_to_limits
-    from lowg_rover_sim.resources import resource_path
-    from lowg_rover_sim.sim_loop import SimLoop
-    from lowg_rover_sim.spec import (
-        ACTUATED_JOINTS,
-        BODY_FRAME,
-        COMMAND_TOPIC,
-        IMU_TOPIC,
-        JOINT_STATES_TOPIC,
-        ODOM_FRAME,
-    )
-    from lowg_rover_sim.telemetry import telemetry_from_env
-    from lowg_rover_sim.vec_env import make_vec
+    def __init__(self, **values):
+        """``values``: parameter values at start by name (:data:`SIM_PARAMETERS`; the
+        ``--ros-args`` ones win); a value refused stops the node (ValueError, one line)."""
+        super().__init__(NODE_NAME)
+        start = declare(self, SIM_PARAMETERS, values)
+        task, mode, noise = start['task'], start['mode'], start['reset_noise_scale']
+        self.env = make_vec(task, 1, num_threads=1, autoreset=False,
+                            reset_noise_scale=None if noise < 0 else noise)
+        self.task = self.env.task
+        self.mode = mode
+        self.add_on_set_parameters_callback(self._check_parameters)
 
-    try:
-        from geometry_msgs.msg import TransformStamped
-        from tf2_msgs.msg import TFMessage
-    except ImportError:  # no tf2_msgs outside a ROS install: no live /tf
-        TFMessage = None
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        # No QoS-event waitables on the per-step topics: each one costs every spin.
+        quiet = {'event_callbacks': PublisherEventCallbacks(use_default_callbacks=False)}
+        self._joint_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, qos,
+                                                **quiet)
+        self._imu_pub = self.create_publisher(Imu, IMU_TOPIC, qos, **quiet)
+        self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, qos, **quiet)
+        self._odom_pub = self.create_publisher(Odometry, ODOM_TOPIC, qos, **quiet)
+        self._tf_pub = (self.create_publisher(TFMessage, TF_TOPIC, qos, **quiet)
+                        if TFMessage is not None else None)
+        results = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._result_pub = self.create_publisher(
+            Float64MultiArray, f'~/{EPISODE_RESULT_TOPIC}', results)
+        description = self.create_publisher(String, ROBOT_DESCRIPTION_TOPIC, latched)
+        description.publish(String(data=resource_path('urdf', 'rover.urdf').read_text()))
+        self._description_pub = description
+        self._command_sub = self.create_subscription(
+            Float64MultiArray, COMMAND_TOPIC, self._on_command, qos,
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+        # resolved: /effort_controller/commands, or under the namespace
+        self._command_topic = self._command_sub.topic_name
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(SetBool, '~/pause', self._on_pause)
+        self.create_service(Trigger, '~/step', self._on_step)
 
-    class SimNode(Node):
-        """The sim node (see the module docstring)."""
+        self._result_dim = [MultiArrayDimension(label=RESULT_LABEL, size=5, stride=5)]
+        self._joint_msg = JointState(name=list(ACTUATED_JOINTS))
+        self._imu_msg = Imu()
+        self._imu_msg.header.frame_id = BODY_FRAME
+        self._clock_msg = Clock()
+        self._odom_msg = Odometry(child_frame_id=BODY_FRAME)
+        self._odom_msg.header.frame_id = ODOM_FRAME
+        if TFMessage is not None:
+            transform = TransformStamped(child_frame_id=BODY_FRAME)
+            transform.header.frame_id = ODOM_FRAME
+            self._tf_msg = TFMessage(transforms=[transform])
+        # read every step: cached, and refreshed once a parameter change is accepted
+        self._publish_odom = bool(start['publish_odom'])
+        self._imu_offset_ns = self._imu_offset(start['imu_stamp_offset_s'])
+        self.loop = SimLoop(
+            self.env, mode, listening=self._listening, episode_seed=start['episode_seed'],
+            max_steps=start['max_steps'], step_count=start['step_count'],
+            command_timeout_s=start['command_timeout_s'])
+        self.add_post_set_parameters_callback(self._parameters_changed)
+        self.dropped_commands = 0
+        self.clamped_efforts = 0
+        self._timer = None
+        if start['autostart']:
+            self._publish(self.loop.start())
+        if mode == 'lockstep':
+            self.create_timer(0.05, self._on_timer)
+        else:
+            self._make_timer()
+        self.get_logger().info(
+            f'{task} sim ready ({mode}, dt {self.task.dt_s:g} s, '
+            f'{self.task.act_dim} joints)')
 
-        def __init__(self, task: str = 'moon', mode: str = 'lockstep', **defaults):
-            super().__init__(NODE_NAME)
-            self._defaults = defaults
-            self._declare('task', task, 'rover task (world), fixed at start: '
-                          + ', '.join(ROVER_TASKS), read_only=True)
-            self._declare('mode', mode, 'lockstep (each step waits for its command) or '
-                          'realtime (timer, last command held, watchdog), fixed at start',
-                          read_only=True)
-            self._declare('reset_noise_scale', -1.0, 'initial-state noise scale; negative: '
-                          "the task's default; fixed at start", read_only=True)
-            self._declare('episode_seed', 0, 'seed of the episode ~/reset starts (>= 0)',
-                          integer_range=(0, 2**62))
-            self._declare('max_steps', 0, "episode length cap in control steps; 0: the task's",
-                          integer_range=(0, 10**9))
-            self._declare('step_count', 1, 'control steps one ~/step call allows while paused',
-                          integer_range=(1, 10**6))
-            self._declare('real_time_factor', 1.0, 'realtime mode: sim speed / wall speed',
-                          float_range=(0.01, 100.0))
-            self._declare('command_timeout_s', 0.5, 'realtime mode: zero efforts after this '
-                          'long without a command', float_range=(0.001, 3600.0))
-            self._declare('imu_stamp_offset_s', DEFAULT_IMU_STAMP_OFFSET_S,
-                          'realtime mode: /imu is stamped this long after /joint_states, '
-                          'as a separate IMU driver would (lockstep: equal stamps)',
-                          float_range=(0.0, 0.01))
-            self._declare('publish_odom', True, 'publish /odom (and /tf where available)')
-            self._declare('autostart', True, 'start an episode at launch (else: at the first '
-                          '~/reset)', read_only=True)
-            task = self.get_parameter('task').value
-            mode = self.get_parameter('mode').value
-            if task not in ROVER_TASKS:
-                raise ValueError(f'task {task!r} is not a rover task; valid: '
-                                 f'{", ".join(ROVER_TASKS)}')
-            if mode not in MODES:
-                raise ValueError(f'mode {mode!r}: expected lockstep or realtime')
-            noise = self.get_parameter('reset_noise_scale').value
-            self.env = make_vec(task, 1, num_threads=1, autoreset=False,
-                                reset_noise_scale=None if noise < 0 else noise)
-            self.task = self.env.task
-            self.mode = mode
-            self.add_on_set_parameters_callback(self._check_parameters)
+    @property
+    def ignored_commands(self) -> int:
+        return self.loop.ignored_commands
 
-            qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-            latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            # No QoS-event waitables on the per-step topics: each one costs every spin.
-            quiet = {'event_callbacks': PublisherEventCallbacks(use_default_callbacks=False)}
-            self._joint_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, qos,
-                                                    **quiet)
-            self._imu_pub = self.create_publisher(Imu, IMU_TOPIC, qos, **quiet)
-            self._clock_pub = self.create_publisher(Clock, 'clock', qos, **quiet)
-            self._odom_pub = self.create_publisher(Odometry, 'odom', qos, **quiet)
-            self._tf_pub = (self.create_publisher(TFMessage, 'tf', qos, **quiet)
-                            if TFMessage is not None else None)
-            results = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            self._result_pub = self.create_publisher(Float64MultiArray, '~/episode_result',
-                                                     results)
-            description = self.create_publisher(String, 'robot_description', latched)
-            description.publish(String(data=resource_path('urdf', 'rover.urdf').read_text()))
-            self._description_pub = description
-            self._command_sub = self.create_subscription(
-                Float64MultiArray, COMMAND_TOPIC, self._on_command, qos,
-                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
-            # resolved: /effort_controller/commands, or under the namespace
-            self._command_topic = self._command_sub.topic_name
-            self.create_service(Trigger, '~/reset', self._on_reset)
-            self.create_service(SetBool, '~/pause', self._on_pause)
-            self.create_service(Trigger, '~/step', self._on_step)
+    @property
+    def episode_id(self) -> int:
+        return self.loop.episode_id
 
-            self._result_dim = [MultiArrayDimension(label=RESULT_LABEL, size=5, stride=5)]
-            self._joint_msg = JointState(name=list(ACTUATED_JOINTS))
-            self._imu_msg = Imu()
-            self._imu_msg.header.frame_id = BODY_FRAME
-            self._clock_msg = Clock()
-            self._odom_msg = Odometry(child_frame_id=BODY_FRAME)
-            self._odom_msg.header.frame_id = ODOM_FRAME
-            if TFMessage is not None:
-                transform = TransformStamped(child_frame_id=BODY_FRAME)
-                transform.header.frame_id = ODOM_FRAME
-                self._tf_msg = TFMessage(transforms=[transform])
-            # read every step: cached, and refreshed once a parameter change is accepted
-            self._publish_odom = bool(self.get_parameter('publish_odom').value)
-            self._imu_offset_ns = self._imu_offset(self.get_parameter('imu_stamp_offset_s'))
-            self.loop = SimLoop(
-                self.env, mode, listening=self._listening,
-                episode_seed=int(self.get_parameter('episode_seed').value),
-                max_steps=int(self.get_parameter('max_steps').value),
-                step_count=int(self.get_parameter('step_count').value),
-                command_timeout_s=float(self.get_parameter('command_timeout_s').value))
-            self.add_post_set_parameters_callback(self._parameters_changed)
-            self.dropped_commands = 0
-            self.clamped_efforts = 0
-            self._timer = None
-            if self.get_parameter('autostart').value:
-                self._publish(self.loop.start())
-            if mode == 'lockstep':
-                self.create_timer(0.05, self._on_timer)
-            else:
-                self._make_timer()
-            self.get_logger().info(
-                f'{task} sim ready ({mode}, dt {self.task.dt_s:g} s, '
-                f'{self.task.act_dim} joints)')
+    # -- parameters ----------------------------------------------------------------
+    def lockstep_subscriptions(self):
+        """The subscriptions :func:`lowg_rover_sim.spin.spin` serves in its lean lane:
+        the command topic in lockstep; none in real time (the timer sets the pace)."""
+        return (self._command_sub,) if self.mode == 'lockstep' else ()
 
-        @property
-        def ignored_commands(self) -> int:
-            return self.loop.ignored_commands
+    def _check_parameters(self, parameters):
+        for parameter in parameters:
+            if parameter.name == 'real_time_factor' and self._timer is not None:
+                self._make_timer(float(parameter.value))
+        return SetParametersResult(successful=True)
 
-        @property
-        def episode_id(self) -> int:
-            return self.loop.episode_id
+    def _imu_offset(self, seconds: float) -> int:
+        """The IMU stamp's offset in ns: the parameter in realtime, 0 in lockstep."""
+        if self.mode != REALTIME:
+            return 0
+        return int(round(float(seconds) * 1e9))
 
-        # -- parameters ----------------------------------------------------------------
-        def lockstep_subscriptions(self):
-            """The subscriptions :func:`lowg_rover_sim.spin.spin` serves in its lean lane:
-            the command topic in lockstep; none in real time (the timer sets the pace)."""
-            return (self._command_sub,) if self.mode == 'lockstep' else ()
+    def _parameters_changed(self, parameters):
+        loop = self.loop
+        for parameter in parameters:
+            if parameter.name == 'publish_odom':
+                self._publish_odom = bool(parameter.value)
+            elif parameter.name == 'max_steps':
+                loop.max_steps = int(parameter.value)
+            elif parameter.name == 'episode_seed':
+                loop.episode_seed = int(parameter.value)
+            elif parameter.name == 'step_count':
+                loop.step_count = int(parameter.value)
+            elif parameter.name == 'command_timeout_s':
+                loop.command_timeout_s = float(parameter.value)
+            elif parameter.name == 'imu_stamp_offset_s':
+                self._imu_offset_ns = self._imu_offset(parameter.value)
 
-        def _declare(self, name, default, text, *, read_only=False, integer_range=None,
-                     float_range=None):
-            descriptor = ParameterDescriptor(description=text, read_only=read_only)
-            if integer_range is not None:
-                descriptor.integer_range = [IntegerRange(
-                    from_value=integer_range[0], to_value=integer_range[1], step=1)]
-            if float_range is not None:
-                descriptor.floating_point_range = [FloatingPointRange(
-                    from_value=float_range[0], to_value=float_range[1], step=0.0)]
-            self.declare_parameter(name, self._defaults.get(name, default), descriptor)
+    def _make_timer(self, factor: float | None = None):
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+        factor = factor or self.get_parameter('real_time_factor').value
+        self._timer = self.create_timer(self.task.dt_s / factor, self._on_timer)
 
-        def _check_parameters(self, parameters):
-            for parameter in parameters:
-                if parameter.name == 'real_time_factor' and self._timer is not None:
-                    self._make_timer(float(parameter.value))
-            return SetParametersResult(successful=True)
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
 
-        def _imu_offset(self, parameter) -> int:
-            """The IMU stamp's offset in ns: the parameter in realtime, 0 in lockstep."""
-            if self.mode != 'realtime':
-                return 0
-            return int(round(float(parameter.value) * 1e9))
+    def _listening(self) -> bool:
+        """Lockstep: an observation has its subscribers on /joint_states and /imu."""
+        return bool(self._joint_pub.get_subscription_count() and
+                    self._imu_pub.get_subscription_count())
 
-        def _parameters_changed(self, parameters):
-            loop = self.loop
-            for parameter in parameters:
-                if parameter.name == 'publish_odom':
-                    self._publish_odom = bool(parameter.value)
-                elif parameter.name == 'max_steps':
-                    loop.max_steps = int(parameter.value)
-                elif parameter.name == 'episode_seed':
-                    loop.episode_seed = int(parameter.value)
-                elif parameter.name == 'step_count':
-                    loop.step_count = int(parameter.value)
-                elif parameter.name == 'command_timeout_s':
-                    loop.command_timeout_s = float(parameter.value)
-                elif parameter.name == 'imu_stamp_offset_s':
-                    self._imu_offset_ns = self._imu_offset(parameter)
+    # -- publishing ----------------------------------------------------------------
+    def _publish(self, out: Publish) -> None:
+        """Publish what the loop asked for: the state, then an episode's result."""
+        if out.state:
+            self._publish_state()
+        if out.result is not None:
+            msg = Float64MultiArray()
+            msg.layout.dim = self._result_dim
+            msg.data = out.result.as_list()
+            self._result_pub.publish(msg)
+            self.get_logger().debug(
+                f'episode {out.result.episode_id} ended: return '
+                f'{out.result.episode_return:.6g}, {out.result.length} steps')
 
-        def _make_timer(self, factor: float | None = None):
-            if self._timer is not None:
-                self.destroy_timer(self._timer)
-            factor = factor or self.get_parameter('real_time_factor').value
-            self._timer = self.create_timer(self.task.dt_s / factor, self._on_timer)
+    def _publish_state(self):
+        """Publish the current instant: /joint_states and /imu first (what a lockstep
+        controller waits for), then /clock, /odom and /tf, each of these three only
+        while it has a subscriber (a lockstep evaluation does not pay for them). The
+        message objects are made once and refilled (publish() serialises them at
+        once)."""
+        t = telemetry_from_env(self.env, 0, self.loop.efforts)
+        stamp = _time_msg(self.loop.observation_ns)
+        joints, imu = self._joint_msg, self._imu_msg
+        joints.header.stamp = stamp
+        joints.position = _doubles(t.joint_position)
+        joints.velocity = _doubles(t.joint_velocity)
+        joints.effort = _doubles(t.joint_effort)
+        imu.header.stamp = (_time_msg(self.loop.observation_ns + self._imu_offset_ns)
+                            if self._imu_offset_ns else stamp)
+        o = imu.orientation
+        o.x, o.y, o.z, o.w = (float(v) for v in t.imu_orientation_xyzw)
+        g = imu.angular_velocity
+        g.x, g.y, g.z = (float(v) for v in t.imu_angular_velocity)
+        a = imu.linear_acceleration
+        a.x, a.y, a.z = (float(v) for v in t.imu_linear_acceleration)
+        self._joint_pub.publish(joints)
+        self._imu_pub.publish(imu)
+        if self._clock_pub.get_subscription_count():
+            self._clock_msg.clock = stamp
+            self._clock_pub.publish(self._clock_msg)
+        if not self._publish_odom:
+            return
+        odom_wanted = self._odom_pub.get_subscription_count() > 0
+        tf_wanted = self._tf_pub is not None and self._tf_pub.get_subscription_count() > 0
+        if not (odom_wanted or tf_wanted):
+            return
+        odom = self._odom_msg
+        odom.header.stamp = stamp
+        p, q = odom.pose.pose.position, odom.pose.pose.orientation
+        p.x, p.y, p.z = (float(v) for v in t.body_position)
+        q.x, q.y, q.z, q.w = (float(v) for v in t.body_orientation_xyzw)
+        v, w = odom.twist.twist.linear, odom.twist.twist.angular
+        v.x, v.y, v.z = (float(x) for x in t.body_linear_velocity)
+        w.x, w.y, w.z = (float(x) for x in t.body_angular_velocity)
+        if odom_wanted:
+            self._odom_pub.publish(odom)
+        if tf_wanted:
+            tf = self._tf_msg.transforms[0]
+            tf.header.stamp = stamp
+            tf.transform.translation.x = p.x
+            tf.transform.translation.y = p.y
+            tf.transform.translation.z = p.z
+            tf.transform.rotation = q
+            self._tf_pub.publish(self._tf_msg)
 
-        def _now_ns(self) -> int:
-            return self.get_clock().now().nanoseconds
+    # -- events --------------------------------------------------------------------
+    def _on_command(self, msg):
+        try:
+            data = np.array(msg.data, dtype=np.float64)
+            problem = check_command(data, self.task.act_dim)
+        except Exception as error:  # noqa: BLE001 - no message may crash the sim
+            problem = f'unreadable ({error})'
+        if problem is not None:
+            self.dropped_commands += 1
+            self.get_logger().warn(
+                f'dropped a command on {self._command_topic}: {problem} '
+                f'({self.dropped_commands} dropped so far)', throttle_duration_sec=1.0)
+            return
+        data, clamped = clamp_to_limits(data, self.task.effort_limits)
+        if clamped:
+            self.clamped_efforts += clamped
+            self.get_logger().warn(
+                f'clamped {clamped} effort(s) on {self._command_topic} to the limits '
+                f'({self.clamped_efforts} clamped so far)', throttle_duration_sec=1.0)
+        loop = self.loop
+        tripped, ignored = loop.watchdog_tripped, loop.ignored_commands
+        if self.mode == 'realtime':
+            self._publish(loop.command(data, now_ns=self._now_ns()))
+            if tripped and not loop.watchdog_tripped:
+                self.get_logger().info('commands are back')
+            return
+        self._publish(loop.command(data, command_stamp(msg)))
+        if loop.ignored_commands != ignored:
+            self.get_logger().debug('command ignored: it answers no awaited observation')
 
-        def _listening(self) -> bool:
-            """Lockstep: an observation has its subscribers on /joint_states and /imu."""
-            return bool(self._joint_pub.get_subscription_count() and
-                        self._imu_pub.get_subscription_count())
+    def _on_timer(self):
+        loop = self.loop
+        tripped = loop.watchdog_tripped
+        self._publish(loop.tick(self._now_ns()))
+        if loop.watchdog_tripped and not tripped:
+            self.get_logger().warn(f'no command for {loop.command_timeout_s:g} s: '
+                                   'zero efforts')
 
-        # -- publishing ----------------------------------------------------------------
-        def _publish(self, out: Publish) -> None:
-            """Publish what the loop asked for: the state, then an episode's result."""
-            if out.state:
-                self._publish_state()
-            if out.result is not None:
-                msg = Float64MultiArray()
-                msg.layout.dim = self._result_dim
-                msg.data = out.result.as_list()
-                self._result_pub.publish(msg)
-                self.get_logger().debug(
-                    f'episode {out.result.episode_id} ended: return '
-                    f'{out.result.episode_return:.6g}, {out.result.length} steps')
+    def _on_reset(self, request, response):
+        seed = self.loop.episode_seed
+        self._publish(self.loop.reset(self._now_ns()))
+        response.success = True
+        response.message = f'episode {self.loop.requested_episode_id} seed {seed}'
+        return response
 
-        def _publish_state(self):
-            """Publish the current instant: /joint_states and /imu first (what a lockstep
-            controller waits for), then /clock, /odom and /tf, each of these three only
-            while it has a subscriber (a lockstep evaluation does not pay for them). The
-            message objects are made once and refilled (publish() serialises them at
-            once)."""
-            t = telemetry_from_env(self.env, 0, self.loop.efforts)
-            stamp = _time_msg(self.loop.observation_ns)
-            joints, imu = self._joint_msg, self._imu_msg
-            joints.header.stamp = stamp
-            joints.position = _doubles(t.joint_position)
-            joints.velocity = _doubles(t.joint_velocity)
-            joints.effort = _doubles(t.joint_effort)
-            imu.header.stamp = (_time_msg(self.loop.observation_ns + self._imu_offset_ns)
-                                if self._imu_offset_ns else stamp)
-            o = imu.orientation
-            o.x, o.y, o.z, o.w = (float(v) for v in t.imu_orientation_xyzw)
-            g = imu.angular_velocity
-            g.x, g.y, g.z = (float(v) for v in t.imu_angular_velocity)
-            a = imu.linear_acceleration
-            a.x, a.y, a.z = (float(v) for v in t.imu_linear_acceleration)
-            self._joint_pub.publish(joints)
-            self._imu_pub.publish(imu)
-            if self._clock_pub.get_subscription_count():
-                self._clock_msg.clock = stamp
-                self._clock_pub.publish(self._clock_msg)
-            if not self._publish_odom:
-                return
-            odom_wanted = self._odom_pub.get_subscription_count() > 0
-            tf_wanted = self._tf_pub is not None and self._tf_pub.get_subscription_count() > 0
-            if not (odom_wanted or tf_wanted):
-                return
-            odom = self._odom_msg
-            odom.header.stamp = stamp
-            p, q = odom.pose.pose.position, odom.pose.pose.orientation
-            p.x, p.y, p.z = (float(v) for v in t.body_position)
-            q.x, q.y, q.z, q.w = (float(v) for v in t.body_orientation_xyzw)
-            v, w = odom.twist.twist.linear, odom.twist.twist.angular
-            v.x, v.y, v.z = (float(x) for x in t.body_linear_velocity)
-            w.x, w.y, w.z = (float(x) for x in t.body_angular_velocity)
-            if odom_wanted:
-                self._odom_pub.publish(odom)
-            if tf_wanted:
-                tf = self._tf_msg.transforms[0]
-                tf.header.stamp = stamp
-                tf.transform.translation.x = p.x
-                tf.transform.translation.y = p.y
-                tf.transform.translation.z = p.z
-                tf.transform.rotation = q
-                self._tf_pub.publish(self._tf_msg)
+    def _on_pause(self, request, response):
+        self._publish(self.loop.pause(bool(request.data)))
+        response.success = True
+        response.message = 'paused' if self.loop.paused else 'running'
+        return response
 
-        # -- events --------------------------------------------------------------------
-        def _on_command(self, msg):
-            try:
-                data = np.array(msg.data, dtype=np.float64)
-                problem = check_command(data, self.task.act_dim)
-            except Exception as error:  # noqa: BLE001 - no message may crash the sim
-                problem = f'unreadable ({error})'
-            if problem is not None:
-                self.dropped_commands += 1
-                self.get_logger().warn(
-                    f'dropped a command on {self._command_topic}: {problem} '
-                    f'({self.dropped_commands} dropped so far)', throttle_duration_sec=1.0)
-                return
-            data, clamped = clamp_to_limits(data, self.task.effort_limits)
-            if clamped:
-                self.clamped_efforts += clamped
-                self.get_logger().warn(
-                    f'clamped {clamped} effort(s) on {self._command_topic} to the limits '
-                    f'({self.clamped_efforts} clamped so far)', throttle_duration_sec=1.0)
-            loop = self.loop
-            tripped, ignored = loop.watchdog_tripped, loop.ignored_commands
-            if self.mode == 'realtime':
-                self._publish(loop.command(data, now_ns=self._now_ns()))
-                if tripped and not loop.watchdog_tripped:
-                    self.get_logger().info('commands are back')
-                return
-            self._publish(loop.command(data, command_stamp(msg)))
-            if loop.ignored_commands != ignored:
-                self.get_logger().debug('command ignored: it answers no awaited observation')
-
-        def _on_timer(self):
-            loop = self.loop
-            tripped = loop.watchdog_tripped
-            self._publish(loop.tick(self._now_ns()))
-            if loop.watchdog_tripped and not tripped:
-                self.get_logger().warn(f'no command for {loop.command_timeout_s:g} s: '
-                                       'zero efforts')
-
-        def _on_reset(self, request, response):
-            seed = self.loop.episode_seed
-            self._publish(self.loop.reset(self._now_ns()))
-            response.success = True
-            response.message = f'episode {self.loop.requested_episode_id} seed {seed}'
+    def _on_step(self, request, response):
+        if not self.loop.paused:
+            response.success = False
+            response.message = 'the sim is running; pause it (~/pause true) to step'
             return response
-
-        def _on_pause(self, request, response):
-            self._publish(self.loop.pause(bool(request.data)))
-            response.success = True
-            response.message = 'paused' if self.loop.paused else 'running'
-            return response
-
-        def _on_step(self, request, response):
-            if not self.loop.paused:
-                response.success = False
-                response.message = 'the sim is running; pause it (~/pause true) to step'
-                return response
-            allowed = self.loop.step_budget + self.loop.step_count  # before a held command
-            self._publish(self.loop.step())
-            response.success = True
-            response.message = f'{allowed} steps allowed'
-            return response
-
-    return SimNode
+        allowed = self.loop.step_budget + self.loop.step_count  # before a held command
+        self._publish(self.loop.step())
+        response.success = True
+        response.message = f'{allowed} steps allowed'
+        return response
 
 
-_NODE_CLASS = None
+if __name__ == '__main__':  # python -m lowg_rover_sim.sim_node: lowg-sim
+    from lowg_rover_sim.sim_main import main
 
-
-def sim_node_class():
-    """The SimNode class (built on first use, so importing this module needs no rclpy)."""
-    global _NODE_CLASS
-    if _NODE_CLASS is None:
-        _NODE_CLASS = _make_node_class()
-    return _NODE_CLASS
-
-
-def parse_args(argv=None):
-    from lowg_rover_sim.cli import ros_args_stripped
-
-    parser = argparse.ArgumentParser(
-        prog='lowg-sim', description='The lowg rover simulation node (ROS 2). ROS '
-        'parameters (--ros-args -p name:=value) override these options.')
-    parser.add_argument('--task', default='moon', choices=ROVER_TASKS)
-    parser.add_argument('--mode', default='lockstep', choices=MODES)
-    parser.add_argument('--seed', type=int, default=None, help='episode_seed parameter')
-    parser.add_argument('--max-steps', type=int, default=None, help='max_steps parameter')
-    parser.add_argument('--reset-noise-scale', type=float, default=None)
-    parser.add_argument('--real-time-factor', type=float, default=None)
-    parser.add_argument('--no-autostart', dest='autostart', action='store_false',
-                        default=None, help='no episode until the first ~/reset')
-    return parser.parse_args(ros_args_stripped(argv))
-
-
-def main(argv=None) -> int:
-    from lowg_rover_sim.cli import cli_errors
-    from lowg_rover_sim.node_runner import run_node
-
-    @cli_errors
-    def _main():
-        args = parse_args(argv)
-        defaults = {k: v for k, v in (('episode_seed', args.seed),
-                                       ('max_steps', args.max_steps),
-                                       ('reset_noise_scale', args.reset_noise_scale),
-                                       ('real_time_factor', args.real_time_factor),
-                                       ('autostart', args.autostart))
-                     if v is not None}
-        cls = sim_node_class()
-        return run_node(lambda: cls(args.task, args.mode, **defaults), argv)
-
-    return _main()
-
-
-if __name__ == '__main__':
     sys.exit(main())

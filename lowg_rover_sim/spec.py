@@ -60,12 +60,41 @@ OBSERVATION_LAYOUT = (
 OBS_DIM = 35
 ACT_DIM = len(ACTUATED_JOINTS)
 
-# ROS names (relative, so a namespace moves them all) and frames.
+# ROS names (relative, so a namespace moves them all, but /diagnostics) and frames: the
+# sim node, the controller node, the graph client and the bags all use these.
 JOINT_STATES_TOPIC = 'joint_states'
 IMU_TOPIC = 'imu'
 COMMAND_TOPIC = 'effort_controller/commands'
+CLOCK_TOPIC = 'clock'
+ODOM_TOPIC = 'odom'
+TF_TOPIC = 'tf'
+ROBOT_DESCRIPTION_TOPIC = 'robot_description'
+EPISODE_RESULT_TOPIC = 'episode_result'
+"""The sim node's private topic (``~/episode_result``, i.e. ``<sim node>/episode_result``)."""
+DIAGNOSTICS_TOPIC = '/diagnostics'
 ODOM_FRAME = 'odom'
 BODY_FRAME = BODY_LINK
+
+EFFORTS_LABEL_PREFIX = 'efforts@'
+"""A command names the observation it answers in its first layout dimension's label:
+``efforts@<sec>.<nanosec, 9 digits>`` (:func:`efforts_label`), the observation's stamp."""
+
+
+def stamp_text(sec: int, nanosec: int) -> str:
+    """``<sec>.<nanosec, 9 digits>``: a stamp as a command's label names it."""
+    return f'{sec}.{nanosec:09d}'
+
+
+def efforts_label(sec: int, nanosec: int) -> str:
+    """The label of a command that answers the observation stamped ``sec``, ``nanosec``."""
+    return EFFORTS_LABEL_PREFIX + stamp_text(sec, nanosec)
+
+
+def answered_stamp(label: str) -> str | None:
+    """The stamp (:func:`stamp_text`) a command's label names, or None for a plain label."""
+    if not label.startswith(EFFORTS_LABEL_PREFIX):
+        return None
+    return label[len(EFFORTS_LABEL_PREFIX):]
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,8 @@
 """The controller node: an evolved genome driving the rover over ROS 2, armed on purpose.
 
 ``ros2 run lowg_snn_controller controller --genome best.npz`` /
-``lowg-controller --genome best.npz`` (or ``--ros-args -p genome_path:=best.npz``).
+``lowg-controller --genome best.npz`` (or ``--ros-args -p genome_path:=best.npz``;
+the command: :mod:`lowg_snn_controller.controller_main`).
 It needs a genome file and the rover's spec (:mod:`lowg_rover_sim.spec`) only: no
 mujoco, no gymnasium, no simulator module. The node is a thin adapter: the policy is
 :class:`lowg_snn_controller.rover_controller.RoverController`, which inputs make a step
@@ -44,8 +45,9 @@ Topics (relative names: a namespace moves them all):
 - service ``~/rearm`` (std_srvs/Trigger): clear a latched tilt stop while active
   (refused while still tilted); deactivate + activate does the same.
 
-Parameters (declared with their type, range and description, all read-only but
-``genome_path``; a bad value stops the node with one line):
+Parameters (:data:`lowg_snn_controller.controller_parameters.CONTROLLER_PARAMETERS`,
+declared with their type, range and description, all read-only but ``genome_path``; a
+bad value stops the node with one line; the table in ``docs/ros.md``):
 
 - ``input_pairing`` (string, default ``realtime``): ``realtime``, for a rover's drivers:
   a steady timer at the genome's control step (``control_dt_s`` of the rover spec,
@@ -80,477 +82,416 @@ at the next pair stamped at or before the previous one (the sim's clock goes bac
 at each ``~/reset``); real time, at the next control step, which starts a new episode
 (soft-started). Unconfigured, a readable file is accepted and ``configure`` loads it.
 """
-import argparse
 import array
 import sys
 import time
 
-from lowg_snn_controller.control_loop import ExactLoop, RealtimeLoop
-from lowg_snn_controller.input_monitor import (
-    AgeLimits,
-    ExactPairing,
-    LoopRate,
-    PAIRINGS,
-    RealtimePairing,
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import Trigger
+
+from lowg_rover_sim.ros_parameters import declare
+from lowg_rover_sim.spec import (
+    COMMAND_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    efforts_label,
+    IMU_TOPIC,
+    JOINT_STATES_TOPIC,
+    rover_spec,
 )
-from lowg_snn_controller.rover_controller import genome_swap_problem, RoverController
-from lowg_snn_controller.safety import roll_pitch, SafetyConfig, SETTINGS, tilt_problem
+from lowg_snn_controller.control_loop import ExactLoop, RealtimeLoop
+from lowg_snn_controller.controller_parameters import (
+    age_limits,
+    CONTROLLER_PARAMETERS,
+    NODE_NAME,
+    safety_config,
+)
+from lowg_snn_controller.genome_file import GenomeFileError, load_genome
+from lowg_snn_controller.input_monitor import ExactPairing, LoopRate, RealtimePairing
+from lowg_snn_controller.rover_controller import RoverController
+from lowg_snn_controller.safety import roll_pitch, tilt_problem
 
-__all__ = ['controller_node_class', 'genome_swap_problem', 'main', 'NODE_NAME']
+__all__ = ['ControllerNode', 'NODE_NAME']
 
-NODE_NAME = 'lowg_controller'
 DIAGNOSTICS_PERIOD_S = 1.0
 WARN_THROTTLE_S = 1.0
+SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
 
-def _make_node_class():
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-    from rcl_interfaces.msg import (
-        FloatingPointRange,
-        ParameterDescriptor,
-        ParameterType,
-        SetParametersResult,
-    )
-    import rclpy
-    from rclpy.clock import Clock, ClockType
-    from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-    from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
-    from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import Imu, JointState
-    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-    from std_srvs.srv import Trigger
+def stamp_of(msg) -> tuple[int, int]:
+    return (msg.header.stamp.sec, msg.header.stamp.nanosec)
 
-    from lowg_rover_sim.spec import COMMAND_TOPIC, IMU_TOPIC, JOINT_STATES_TOPIC, rover_spec
-    from lowg_snn_controller.genome_file import GenomeFileError, load_genome
 
-    string, double = ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE
-    boolean = ParameterType.PARAMETER_BOOL
-    age_range = [FloatingPointRange(from_value=0.001, to_value=10.0)]
-    SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
+class ControllerNode(LifecycleNode):
+    """The controller node (see the module docstring)."""
 
-    def stamp_of(msg) -> tuple[int, int]:
-        return (msg.header.stamp.sec, msg.header.stamp.nanosec)
-
-    class ControllerNode(LifecycleNode):
-        """The controller node (see the module docstring)."""
-
-        def __init__(self, genome_path: str = ''):
-            super().__init__(NODE_NAME)
-            self.declare_parameter('genome_path', genome_path, ParameterDescriptor(
-                type=string, description='genome file (.npz) to run; setting it swaps the '
-                'genome at the next episode start (refused if the architecture differs)'))
-            self.declare_parameter('input_pairing', PAIRINGS[0], ParameterDescriptor(
-                type=string, read_only=True, additional_constraints='realtime or exact',
-                description="realtime: a control loop at the genome's control step on "
-                "the latest joint state and IMU sample (a rover's drivers); exact: one "
-                'step per joint state and IMU sample of equal stamp (lockstep sim)'))
-            for name, what in (('max_joint_state_age_s', 'joint state'),
-                               ('max_imu_age_s', 'IMU sample')):
-                self.declare_parameter(name, 0.1, ParameterDescriptor(
-                    type=double, read_only=True, floating_point_range=age_range,
-                    description=f'realtime: the oldest the latest {what} may be (s, since '
-                    'it arrived); older, the controller sends the safe command'))
-            self.declare_parameter('autostart', False, ParameterDescriptor(
-                type=boolean, read_only=True, description='configure and activate at '
-                'start (a simulation); false: an operator arms the node (configure, '
-                'activate)'))
-            for setting in SETTINGS:
-                self.declare_parameter(setting.name, setting.default, ParameterDescriptor(
-                    type=double, read_only=True, description=setting.description,
-                    floating_point_range=[FloatingPointRange(from_value=setting.low,
-                                                             to_value=setting.high)]))
-            path = self.get_parameter('genome_path').value
-            if not path:
-                raise ValueError('no genome: pass --genome FILE or -p genome_path:=FILE')
-            self.pairing = self.get_parameter('input_pairing').value
-            if self.pairing not in PAIRINGS:
-                raise ValueError(f'input_pairing {self.pairing!r}: expected one of '
-                                 f'{", ".join(PAIRINGS)}')
-            self.limits = AgeLimits(self.get_parameter('max_joint_state_age_s').value,
-                                    self.get_parameter('max_imu_age_s').value)
-            self.settings = SafetyConfig(**{s.name: self.get_parameter(s.name).value
-                                            for s in SETTINGS})
-            load_genome(path)  # a file that cannot be used stops the node now, in one line
-            self.spec = rover_spec()
-            self.state = 'unconfigured'
-            self.loop = None
-            self.problem = None  # why the last configure or activate failed
-            self._entities = ()
-            self._rate = LoopRate()
-            self._reported = None
-            self._command = Float64MultiArray()
-            self._command_dim = MultiArrayDimension(size=self.spec.act_dim,
-                                                    stride=self.spec.act_dim)
-            self._command.layout.dim = [self._command_dim]
-            self._zeros = array.array('d', bytes(8 * self.spec.act_dim))
-            self._per_step_subscriptions = ()
-            commands_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-            # No QoS-event waitables on the per-step topics: each one costs every spin. A
-            # plain publisher, not a lifecycle one, made once: inactive, realtime, it sends
-            # the safe command, and cleanup's last zero command must still reach the rover.
-            self._pub = self.create_publisher(
-                Float64MultiArray, COMMAND_TOPIC, commands_qos,
-                event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
-            self._stale_since_s = None  # real time: when the current stale spell began
-            self.add_on_set_parameters_callback(self._on_set_parameters)
-            self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-            self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-            self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics,
-                              clock=self._steady)
-            self.create_service(Trigger, '~/rearm', self._on_rearm)
-            self._rate.report(time.monotonic())
-            if self.get_parameter('autostart').value:
-                for transition in (self.trigger_configure, self.trigger_activate):
-                    if transition() != SUCCESS:
-                        raise ValueError(f'autostart: {self.problem}')
-            else:
-                self.get_logger().info(
-                    f'controller unconfigured, genome {path}: configure, check '
-                    '/diagnostics, then activate to arm it')
-
-        # lifecycle transitions
-        def on_configure(self, state):
-            path = self.get_parameter('genome_path').value
-            try:
-                core = RoverController.from_file(path, self.spec)
-            except (GenomeFileError, ValueError, OSError) as error:
-                return self._refuse('configure', str(error))
-            if self.pairing == 'exact':
-                inputs = ExactPairing(core.spec.joint_names)
-                self.loop = ExactLoop(core, inputs, self.settings)
-            else:
-                inputs = RealtimePairing(self.limits, core.spec.joint_names)
-                self.loop = RealtimeLoop(core, inputs, self.settings)
-            self.core, self.inputs = core, inputs
-            self._stale_since_s = None
-            self._reported = (inputs.snapshot(), vars(self.loop.guard.counters).copy())
-            quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
-            commands_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-            inputs_qos = commands_qos if self.pairing == 'exact' else qos_profile_sensor_data
-            self._per_step_subscriptions = (
-                self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joints,
-                                         inputs_qos, event_callbacks=quiet),
-                self.create_subscription(Imu, IMU_TOPIC, self._on_imu, inputs_qos,
-                                         event_callbacks=quiet))
-            self._timer = None
-            if self.pairing == 'realtime':
-                self._timer = self.create_timer(core.spec.control_dt_s, self._on_control_tick,
-                                                clock=self._steady)
-            self.state, self.problem = 'inactive', None
-            guard = self.loop.guard
-            rate = ('every joint state + IMU pair of equal stamp (no soft start, no tilt '
-                    'stop)' if self.pairing == 'exact' else
-                    f'{1 / core.spec.control_dt_s:g} Hz, inputs at most '
-                    f'{inputs.limits.joint_states_s:g} s (joint states) / '
-                    f'{inputs.limits.imu_s:g} s (IMU) old, tilt stop past '
-                    f'{self.settings.max_tilt_rad:g} rad, soft start '
-                    f'{self.settings.soft_start_s:g} s')
+    def __init__(self, **values):
+        """``values``: parameter values at start by name (:data:`CONTROLLER_PARAMETERS`;
+        the ``--ros-args`` ones win); a value refused, no genome or a genome file that
+        cannot be used stops the node (ValueError, one line)."""
+        super().__init__(NODE_NAME)
+        start = declare(self, CONTROLLER_PARAMETERS, values)
+        path = start['genome_path']
+        if not path:
+            raise ValueError('no genome: pass --genome FILE or -p genome_path:=FILE')
+        self.pairing = start['input_pairing']
+        self.limits = age_limits(start)
+        self.settings = safety_config(start)
+        load_genome(path)  # a file that cannot be used stops the node now, in one line
+        self.spec = rover_spec()
+        self.state = 'unconfigured'
+        self.loop = None
+        self.problem = None  # why the last configure or activate failed
+        self._entities = ()
+        self._rate = LoopRate()
+        self._reported = None
+        self._command = Float64MultiArray()
+        self._command_dim = MultiArrayDimension(size=self.spec.act_dim,
+                                                stride=self.spec.act_dim)
+        self._command.layout.dim = [self._command_dim]
+        self._zeros = array.array('d', bytes(8 * self.spec.act_dim))
+        self._per_step_subscriptions = ()
+        commands_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        # No QoS-event waitables on the per-step topics: each one costs every spin. A
+        # plain publisher, not a lifecycle one, made once: inactive, realtime, it sends
+        # the safe command, and cleanup's last zero command must still reach the rover.
+        self._pub = self.create_publisher(
+            Float64MultiArray, COMMAND_TOPIC, commands_qos,
+            event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+        self._stale_since_s = None  # real time: when the current stale spell began
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics,
+                          clock=self._steady)
+        self.create_service(Trigger, '~/rearm', self._on_rearm)
+        self._rate.report(time.monotonic())
+        if start['autostart']:
+            for transition in (self.trigger_configure, self.trigger_activate):
+                if transition() != SUCCESS:
+                    raise ValueError(f'autostart: {self.problem}')
+        else:
             self.get_logger().info(
-                f'{core.policy.arch} controller ready: {path} '
-                f'({core.policy.genome_size} genes, task {core.task}); '
-                f'input_pairing {self.pairing}: {rate}; safe command: '
-                f'{guard.safe_command_name}; efforts within '
-                f'{self.settings.effort_limit_scale:g} x the limits; inactive (not armed)')
-            return SUCCESS
+                f'controller unconfigured, genome {path}: configure, check '
+                '/diagnostics, then activate to arm it')
 
-        def on_activate(self, state):
-            problem = self.loop.arm()
-            if problem is not None:
-                return self._refuse('activate', problem)
-            self.problem = None
-            self.state = 'active'
-            self.get_logger().info('armed: the policy drives' + (
-                f' (soft start over {self.settings.soft_start_s:g} s)'
-                if self.pairing == 'realtime' and self.loop.guard.ramp_steps else ''))
-            return SUCCESS
+    # lifecycle transitions
+    def on_configure(self, state):
+        path = self.get_parameter('genome_path').value
+        try:
+            core = RoverController.from_file(path, self.spec)
+        except (GenomeFileError, ValueError, OSError) as error:
+            return self._refuse('configure', str(error))
+        if self.pairing == 'exact':
+            inputs = ExactPairing(core.spec.joint_names)
+            self.loop = ExactLoop(core, inputs, self.settings)
+        else:
+            inputs = RealtimePairing(self.limits, core.spec.joint_names)
+            self.loop = RealtimeLoop(core, inputs, self.settings)
+        self.core, self.inputs = core, inputs
+        self._stale_since_s = None
+        self._reported = (inputs.snapshot(), vars(self.loop.guard.counters).copy())
+        quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
+        commands_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        inputs_qos = commands_qos if self.pairing == 'exact' else qos_profile_sensor_data
+        self._per_step_subscriptions = (
+            self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joints,
+                                     inputs_qos, event_callbacks=quiet),
+            self.create_subscription(Imu, IMU_TOPIC, self._on_imu, inputs_qos,
+                                     event_callbacks=quiet))
+        self._timer = None
+        if self.pairing == 'realtime':
+            self._timer = self.create_timer(core.spec.control_dt_s, self._on_control_tick,
+                                            clock=self._steady)
+        self.state, self.problem = 'inactive', None
+        guard = self.loop.guard
+        rate = ('every joint state + IMU pair of equal stamp (no soft start, no tilt '
+                'stop)' if self.pairing == 'exact' else
+                f'{1 / core.spec.control_dt_s:g} Hz, inputs at most '
+                f'{inputs.limits.joint_states_s:g} s (joint states) / '
+                f'{inputs.limits.imu_s:g} s (IMU) old, tilt stop past '
+                f'{self.settings.max_tilt_rad:g} rad, soft start '
+                f'{self.settings.soft_start_s:g} s')
+        self.get_logger().info(
+            f'{core.policy.arch} controller ready: {path} '
+            f'({core.policy.genome_size} genes, task {core.task}); '
+            f'input_pairing {self.pairing}: {rate}; safe command: '
+            f'{guard.safe_command_name}; efforts within '
+            f'{self.settings.effort_limit_scale:g} x the limits; inactive (not armed)')
+        return SUCCESS
 
-        def on_deactivate(self, state):
-            self.loop.disarm()
-            self.state = 'inactive'
-            if self.pairing == 'realtime':
-                self._publish(self._safe_now())
-            self.get_logger().info('disarmed: sending the safe command')
-            return SUCCESS
+    def on_activate(self, state):
+        problem = self.loop.arm()
+        if problem is not None:
+            return self._refuse('activate', problem)
+        self.problem = None
+        self.state = 'active'
+        self.get_logger().info('armed: the policy drives' + (
+            f' (soft start over {self.settings.soft_start_s:g} s)'
+            if self.pairing == 'realtime' and self.loop.guard.ramp_steps else ''))
+        return SUCCESS
 
-        def on_cleanup(self, state):
+    def on_deactivate(self, state):
+        self.loop.disarm()
+        self.state = 'inactive'
+        if self.pairing == 'realtime':
+            self._publish(self._safe_now())
+        self.get_logger().info('disarmed: sending the safe command')
+        return SUCCESS
+
+    def on_cleanup(self, state):
+        self._release()
+        self.state = 'unconfigured'
+        self.get_logger().info('cleaned up: unconfigured')
+        return SUCCESS
+
+    def on_shutdown(self, state):
+        self._release()
+        self.state = 'finalized'
+        return SUCCESS
+
+    def on_error(self, state):
+        self._release()
+        self.state = 'unconfigured'
+        return SUCCESS
+
+    def _refuse(self, transition: str, problem: str):
+        self.problem = f'{transition} refused: {problem}'
+        self.get_logger().error(self.problem)
+        return FAILURE
+
+    def _release(self):
+        """Zero efforts last (realtime), then the loop's entities go."""
+        if self.loop is None:
+            return
+        if self.pairing == 'realtime':
+            self._publish(self._zeros)
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+        for subscription in self._per_step_subscriptions:
+            self.destroy_subscription(subscription)
+        self._per_step_subscriptions = ()
+        self.loop, self._timer = None, None
+
+    def destroy_node(self):
+        try:
             self._release()
-            self.state = 'unconfigured'
-            self.get_logger().info('cleaned up: unconfigured')
-            return SUCCESS
+        except Exception:  # noqa: BLE001 - the context may be gone already
+            pass
+        return super().destroy_node()
 
-        def on_shutdown(self, state):
-            self._release()
-            self.state = 'finalized'
-            return SUCCESS
+    def lockstep_subscriptions(self):
+        """Exact pairing, configured: the per-step subscriptions, served by
+        :func:`lowg_rover_sim.spin.spin`'s lean lane; else none (real time: the
+        control timer sets the pace, the executor serves everything)."""
+        if self.pairing != 'exact' or self.loop is None:
+            return ()
+        return self._per_step_subscriptions
 
-        def on_error(self, state):
-            self._release()
-            self.state = 'unconfigured'
-            return SUCCESS
-
-        def _refuse(self, transition: str, problem: str):
-            self.problem = f'{transition} refused: {problem}'
-            self.get_logger().error(self.problem)
-            return FAILURE
-
-        def _release(self):
-            """Zero efforts last (realtime), then the loop's entities go."""
+    # parameters and services
+    def _on_set_parameters(self, parameters):
+        for parameter in parameters:
+            if parameter.name != 'genome_path':
+                continue
             if self.loop is None:
-                return
+                try:
+                    load_genome(parameter.value)
+                except GenomeFileError as error:
+                    return SetParametersResult(successful=False, reason=str(error))
+                continue
+            problem = self.core.offer_genome(parameter.value)
+            if problem is not None:
+                return SetParametersResult(successful=False, reason=problem)
             if self.pairing == 'realtime':
-                self._publish(self._zeros)
-            if self._timer is not None:
-                self.destroy_timer(self._timer)
-            for subscription in self._per_step_subscriptions:
-                self.destroy_subscription(subscription)
-            self._per_step_subscriptions = ()
-            self.loop, self._timer = None, None
+                self.inputs.restart()
+            self.get_logger().info(f'genome {parameter.value} accepted; it takes over at '
+                                   'the next episode start')
+        return SetParametersResult(successful=True)
 
-        def destroy_node(self):
-            try:
-                self._release()
-            except Exception:  # noqa: BLE001 - the context may be gone already
-                pass
-            return super().destroy_node()
-
-        def lockstep_subscriptions(self):
-            """Exact pairing, configured: the per-step subscriptions, served by
-            :func:`lowg_rover_sim.spin.spin`'s lean lane; else none (real time: the
-            control timer sets the pace, the executor serves everything)."""
-            if self.pairing != 'exact' or self.loop is None:
-                return ()
-            return self._per_step_subscriptions
-
-        # parameters and services
-        def _on_set_parameters(self, parameters):
-            for parameter in parameters:
-                if parameter.name != 'genome_path':
-                    continue
-                if self.loop is None:
-                    try:
-                        load_genome(parameter.value)
-                    except GenomeFileError as error:
-                        return SetParametersResult(successful=False, reason=str(error))
-                    continue
-                problem = self.core.offer_genome(parameter.value)
-                if problem is not None:
-                    return SetParametersResult(successful=False, reason=problem)
-                if self.pairing == 'realtime':
-                    self.inputs.restart()
-                self.get_logger().info(f'genome {parameter.value} accepted; it takes over at '
-                                       'the next episode start')
-            return SetParametersResult(successful=True)
-
-        def _on_rearm(self, request, response):
-            if self.state != 'active' or self.pairing != 'realtime':
-                response.success = False
-                response.message = (f'{self.state}: nothing to re-arm (activate instead)'
-                                    if self.pairing == 'realtime' else
-                                    'exact pairing has no tilt stop')
-                return response
-            problem = self.loop.rearm()
-            response.success = problem is None
-            response.message = problem or 're-armed: the policy drives again (soft start)'
-            self.get_logger().info(response.message if problem is None else
-                                   f'rearm refused: {problem}')
+    def _on_rearm(self, request, response):
+        if self.state != 'active' or self.pairing != 'realtime':
+            response.success = False
+            response.message = (f'{self.state}: nothing to re-arm (activate instead)'
+                                if self.pairing == 'realtime' else
+                                'exact pairing has no tilt stop')
             return response
+        problem = self.loop.rearm()
+        response.success = problem is None
+        response.message = problem or 're-armed: the policy drives again (soft start)'
+        self.get_logger().info(response.message if problem is None else
+                               f'rearm refused: {problem}')
+        return response
 
-        # inputs and the control step
-        def _on_joints(self, msg):
-            problem = self.inputs.on_joint_state(msg.name, msg.position, msg.velocity,
-                                                 stamp_of(msg), time.monotonic())
-            if problem is not None:
-                self.get_logger().warn(f'joint state rejected: {problem}',
+    # inputs and the control step
+    def _on_joints(self, msg):
+        problem = self.inputs.on_joint_state(msg.name, msg.position, msg.velocity,
+                                             stamp_of(msg), time.monotonic())
+        if problem is not None:
+            self.get_logger().warn(f'joint state rejected: {problem}',
+                                   throttle_duration_sec=WARN_THROTTLE_S)
+        if self.pairing == 'exact':
+            self._on_exact_input()
+
+    def _on_imu(self, msg):
+        o, g, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+        problem = self.inputs.on_imu((o.x, o.y, o.z, o.w), (g.x, g.y, g.z),
+                                     (a.x, a.y, a.z), stamp_of(msg), time.monotonic())
+        if problem is not None:
+            self.get_logger().warn(f'IMU sample rejected: {problem}',
+                                   throttle_duration_sec=WARN_THROTTLE_S)
+        if self.pairing == 'exact':
+            self._on_exact_input()
+
+    def _on_exact_input(self):
+        step = self.inputs.pair()
+        if step is None:
+            return
+        self._rate.step()
+        tick = self.loop.step(step)
+        if tick is None:
+            if step.kind == 'skip' and self.loop.armed:
+                self.get_logger().warn(f'step skipped: {step.reason}',
                                        throttle_duration_sec=WARN_THROTTLE_S)
-            if self.pairing == 'exact':
-                self._on_exact_input()
+            return
+        self._announce(tick)
+        # which observation this answers, so a lockstep sim can drop a late answer
+        self._command_dim.label = efforts_label(*step.stamp)
+        self._publish(array.array('d', tick.efforts.tobytes()))
 
-        def _on_imu(self, msg):
-            o, g, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
-            problem = self.inputs.on_imu((o.x, o.y, o.z, o.w), (g.x, g.y, g.z),
-                                         (a.x, a.y, a.z), stamp_of(msg), time.monotonic())
-            if problem is not None:
-                self.get_logger().warn(f'IMU sample rejected: {problem}',
-                                       throttle_duration_sec=WARN_THROTTLE_S)
-            if self.pairing == 'exact':
-                self._on_exact_input()
+    def _on_control_tick(self):
+        now = time.monotonic()
+        tick = self.loop.tick(now)
+        self._rate.step()
+        self._publish(array.array('d', tick.efforts.tobytes()))
+        self.loop.computed(now)
+        if tick.kind in ('stale', 'skip') and self.loop.armed:
+            what = 'stale input' if tick.kind == 'stale' else 'step skipped'
+            self.get_logger().warn(f'{what}, sending the safe command: {tick.reason}',
+                                   throttle_duration_sec=WARN_THROTTLE_S)
+            if tick.kind == 'stale' and self._stale_since_s is None:
+                self._stale_since_s = now
+        elif tick.kind in ('control', 'nonfinite') and self._stale_since_s is not None:
+            waited = now - self._stale_since_s
+            self.get_logger().info(
+                f'inputs fresh after {waited:.2f} s: control starts' if
+                self.core.episodes == 1 and not self.inputs.counters.stale_periods
+                else f'fresh input after {waited:.2f} s without: control resumes '
+                'with a new episode')
+            self._stale_since_s = None
+        self._announce(tick)
 
-        def _on_exact_input(self):
-            step = self.inputs.pair()
-            if step is None:
-                return
-            self._rate.step()
-            tick = self.loop.step(step)
-            if tick is None:
-                if step.kind == 'skip' and self.loop.armed:
-                    self.get_logger().warn(f'step skipped: {step.reason}',
-                                           throttle_duration_sec=WARN_THROTTLE_S)
-                return
-            self._announce(tick)
-            # which observation this answers, so a lockstep sim can drop a late answer
-            self._command_dim.label = f'efforts@{step.stamp[0]}.{step.stamp[1]:09d}'
-            self._publish(array.array('d', tick.efforts.tobytes()))
+    def _announce(self, tick):
+        if tick.genome_taken is not None:
+            self.get_logger().info(f'new genome in use: {tick.genome_taken}')
+        if tick.new_stop:
+            self.get_logger().error(f'{tick.reason}: sending the safe command until '
+                                    're-armed (deactivate + activate, or ~/rearm)')
+        elif tick.kind == 'nonfinite':
+            self.get_logger().warn(f'{tick.reason}: sent the safe command instead',
+                                   throttle_duration_sec=WARN_THROTTLE_S)
 
-        def _on_control_tick(self):
-            now = time.monotonic()
-            tick = self.loop.tick(now)
-            self._rate.step()
-            self._publish(array.array('d', tick.efforts.tobytes()))
-            self.loop.computed(now)
-            if tick.kind in ('stale', 'skip') and self.loop.armed:
-                what = 'stale input' if tick.kind == 'stale' else 'step skipped'
-                self.get_logger().warn(f'{what}, sending the safe command: {tick.reason}',
-                                       throttle_duration_sec=WARN_THROTTLE_S)
-                if tick.kind == 'stale' and self._stale_since_s is None:
-                    self._stale_since_s = now
-            elif tick.kind in ('control', 'nonfinite') and self._stale_since_s is not None:
-                waited = now - self._stale_since_s
-                self.get_logger().info(
-                    f'inputs fresh after {waited:.2f} s: control starts' if
-                    self.core.episodes == 1 and not self.inputs.counters.stale_periods
-                    else f'fresh input after {waited:.2f} s without: control resumes '
-                    'with a new episode')
-                self._stale_since_s = None
-            self._announce(tick)
+    def _safe_now(self) -> array.array:
+        velocity = self.loop.fresh_velocity(time.monotonic())
+        return array.array('d', self.loop.guard.safe(velocity).tobytes())
 
-        def _announce(self, tick):
-            if tick.genome_taken is not None:
-                self.get_logger().info(f'new genome in use: {tick.genome_taken}')
-            if tick.new_stop:
-                self.get_logger().error(f'{tick.reason}: sending the safe command until '
-                                        're-armed (deactivate + activate, or ~/rearm)')
-            elif tick.kind == 'nonfinite':
-                self.get_logger().warn(f'{tick.reason}: sent the safe command instead',
-                                       throttle_duration_sec=WARN_THROTTLE_S)
+    def _publish(self, efforts: array.array):
+        msg = self._command  # reused: publish() serialises it at once
+        msg.data = efforts
+        try:
+            self._pub.publish(msg)
+        except Exception:  # noqa: BLE001 - the context went away: we are shutting down
+            if rclpy.ok():
+                raise
 
-        def _safe_now(self) -> array.array:
-            velocity = self.loop.fresh_velocity(time.monotonic())
-            return array.array('d', self.loop.guard.safe(velocity).tobytes())
+    # /diagnostics
+    def _health(self, now: float) -> tuple[int, str, dict]:
+        """(level, message, values) of the control loop now."""
+        values = {'lifecycle_state': self.state, 'input_pairing': self.pairing,
+                  'autostart': self.get_parameter('autostart').value}
+        if self.loop is None:
+            level = DiagnosticStatus.ERROR if self.problem else DiagnosticStatus.OK
+            return level, f'{self.state}: ' + (self.problem or 'configure to load the '
+                                               'genome'), values
+        guard, inputs = self.loop.guard, self.inputs
+        ok, summary = inputs.health(now, self._reported[0])
+        safety_events = [f'{vars(guard.counters)[key] - self._reported[1][key]} '
+                         f'{key.replace("_", " ")}' for key in ('nonfinite_efforts',)
+                         if vars(guard.counters)[key] > self._reported[1][key]]
+        self._reported = (inputs.snapshot(), vars(guard.counters).copy())
+        level = DiagnosticStatus.OK if ok and not safety_events else DiagnosticStatus.WARN
+        if safety_events:
+            summary = '; '.join([summary] + safety_events)
+        orientation = self.loop.orientation()
+        tilted = None if orientation is None else \
+            tilt_problem(orientation, self.settings.max_tilt_rad)
+        if guard.stopped:
+            level, summary = DiagnosticStatus.ERROR, f'{guard.stop_reason}; re-arm to ' \
+                'drive again (deactivate + activate, or ~/rearm)'
+        elif self.problem:
+            level, summary = DiagnosticStatus.ERROR, self.problem
+        elif self.state != 'active':
+            summary = 'not armed, ' + ('sending the safe command' if self.pairing ==
+                                       'realtime' else 'no commands') + '; ' + (
+                summary if not ok else 'inputs fresh' if self.pairing == 'realtime'
+                else summary)
+            if tilted and self.pairing == 'realtime':
+                level = max(level, DiagnosticStatus.WARN)
+                summary += f'; {tilted}: activation would be refused'
+        values.update({
+            'genome': self.core.genome_path,
+            'genome_pending': self.core.genome_pending,
+            'task': self.core.task,
+            'architecture': self.core.policy.arch,
+            'loop_rate_hz': f'{self._rate.report(now):.2f}',
+            'episodes': self.core.episodes,
+            'armed': self.loop.armed,
+            'stop': guard.stop_reason or 'none',
+            'safe_command': guard.safe_command_name,
+            'effort_limit_scale': self.settings.effort_limit_scale,
+        })
+        if orientation is not None:
+            roll, pitch = roll_pitch(orientation)
+            values['roll_rad'], values['pitch_rad'] = f'{roll:.4f}', f'{pitch:.4f}'
+        if self.pairing == 'realtime':
+            values['max_tilt_rad'] = self.settings.max_tilt_rad
+            values['soft_start_s'] = self.settings.soft_start_s
+            values['soft_start_fraction'] = f'{guard.ramp_fraction:.3f}'
+            values['control_period_s'] = self.core.spec.control_dt_s
+            for name, age in inputs.ages_s(now).items():
+                values[f'{name}_age_s'] = 'none yet' if age is None else f'{age:.4f}'
+            values['max_joint_state_age_s'] = inputs.limits.joint_states_s
+            values['max_imu_age_s'] = inputs.limits.imu_s
+            values.update(self.loop.timing.summary(now))
+        else:
+            values['tilt_stop'] = values['soft_start'] = 'off (exact pairing)'
+        values.update(vars(inputs.counters))
+        values.update(vars(guard.counters))
+        return level, f'{self.state}: {summary}', values
 
-        def _publish(self, efforts: array.array):
-            msg = self._command  # reused: publish() serialises it at once
-            msg.data = efforts
-            try:
-                self._pub.publish(msg)
-            except Exception:  # noqa: BLE001 - the context went away: we are shutting down
-                if rclpy.ok():
-                    raise
-
-        # /diagnostics
-        def _health(self, now: float) -> tuple[int, str, dict]:
-            """(level, message, values) of the control loop now."""
-            values = {'lifecycle_state': self.state, 'input_pairing': self.pairing,
-                      'autostart': self.get_parameter('autostart').value}
-            if self.loop is None:
-                level = DiagnosticStatus.ERROR if self.problem else DiagnosticStatus.OK
-                return level, f'{self.state}: ' + (self.problem or 'configure to load the '
-                                                   'genome'), values
-            guard, inputs = self.loop.guard, self.inputs
-            ok, summary = inputs.health(now, self._reported[0])
-            safety_events = [f'{vars(guard.counters)[key] - self._reported[1][key]} '
-                             f'{key.replace("_", " ")}' for key in ('nonfinite_efforts',)
-                             if vars(guard.counters)[key] > self._reported[1][key]]
-            self._reported = (inputs.snapshot(), vars(guard.counters).copy())
-            level = DiagnosticStatus.OK if ok and not safety_events else DiagnosticStatus.WARN
-            if safety_events:
-                summary = '; '.join([summary] + safety_events)
-            orientation = self.loop.orientation()
-            tilted = None if orientation is None else \
-                tilt_problem(orientation, self.settings.max_tilt_rad)
-            if guard.stopped:
-                level, summary = DiagnosticStatus.ERROR, f'{guard.stop_reason}; re-arm to ' \
-                    'drive again (deactivate + activate, or ~/rearm)'
-            elif self.problem:
-                level, summary = DiagnosticStatus.ERROR, self.problem
-            elif self.state != 'active':
-                summary = 'not armed, ' + ('sending the safe command' if self.pairing ==
-                                           'realtime' else 'no commands') + '; ' + (
-                    summary if not ok else 'inputs fresh' if self.pairing == 'realtime'
-                    else summary)
-                if tilted and self.pairing == 'realtime':
-                    level = max(level, DiagnosticStatus.WARN)
-                    summary += f'; {tilted}: activation would be refused'
-            values.update({
-                'genome': self.core.genome_path,
-                'genome_pending': self.core.genome_pending,
-                'task': self.core.task,
-                'architecture': self.core.policy.arch,
-                'loop_rate_hz': f'{self._rate.report(now):.2f}',
-                'episodes': self.core.episodes,
-                'armed': self.loop.armed,
-                'stop': guard.stop_reason or 'none',
-                'safe_command': guard.safe_command_name,
-                'effort_limit_scale': self.settings.effort_limit_scale,
-            })
-            if orientation is not None:
-                roll, pitch = roll_pitch(orientation)
-                values['roll_rad'], values['pitch_rad'] = f'{roll:.4f}', f'{pitch:.4f}'
-            if self.pairing == 'realtime':
-                values['max_tilt_rad'] = self.settings.max_tilt_rad
-                values['soft_start_s'] = self.settings.soft_start_s
-                values['soft_start_fraction'] = f'{guard.ramp_fraction:.3f}'
-                values['control_period_s'] = self.core.spec.control_dt_s
-                for name, age in inputs.ages_s(now).items():
-                    values[f'{name}_age_s'] = 'none yet' if age is None else f'{age:.4f}'
-                values['max_joint_state_age_s'] = inputs.limits.joint_states_s
-                values['max_imu_age_s'] = inputs.limits.imu_s
-                values.update(self.loop.timing.summary(now))
-            else:
-                values['tilt_stop'] = values['soft_start'] = 'off (exact pairing)'
-            values.update(vars(inputs.counters))
-            values.update(vars(guard.counters))
-            return level, f'{self.state}: {summary}', values
-
-        def _publish_diagnostics(self):
-            level, message, values = self._health(time.monotonic())
-            status = DiagnosticStatus(
-                level=level, name=f'{self.get_fully_qualified_name()}: control loop',
-                hardware_id=self.core.task if self.loop is not None else '',
-                message=message,
-                values=[KeyValue(key=key, value=str(value)) for key, value in values.items()])
-            array_msg = DiagnosticArray(status=[status])
-            array_msg.header.stamp = self.get_clock().now().to_msg()
-            try:
-                self._diagnostics.publish(array_msg)
-            except Exception:  # noqa: BLE001 - shutting down
-                if rclpy.ok():
-                    raise
-
-    return ControllerNode
+    def _publish_diagnostics(self):
+        level, message, values = self._health(time.monotonic())
+        status = DiagnosticStatus(
+            level=level, name=f'{self.get_fully_qualified_name()}: control loop',
+            hardware_id=self.core.task if self.loop is not None else '',
+            message=message,
+            values=[KeyValue(key=key, value=str(value)) for key, value in values.items()])
+        array_msg = DiagnosticArray(status=[status])
+        array_msg.header.stamp = self.get_clock().now().to_msg()
+        try:
+            self._diagnostics.publish(array_msg)
+        except Exception:  # noqa: BLE001 - shutting down
+            if rclpy.ok():
+                raise
 
 
-_NODE_CLASS = None
+if __name__ == '__main__':  # python -m lowg_snn_controller.controller_node: lowg-controller
+    from lowg_snn_controller.controller_main import main
 
-
-def controller_node_class():
-    """The ControllerNode class (built on first use: importing this needs no rclpy)."""
-    global _NODE_CLASS
-    if _NODE_CLASS is None:
-        _NODE_CLASS = _make_node_class()
-    return _NODE_CLASS
-
-
-def main(argv=None) -> int:
-    from lowg_rover_sim.cli import cli_errors, ros_args_stripped
-    from lowg_rover_sim.node_runner import run_node
-
-    @cli_errors
-    def _main():
-        parser = argparse.ArgumentParser(
-            prog='lowg-controller', description='The lowg rover controller node (ROS 2, '
-            'a managed node: configure, then activate to arm it, or -p autostart:=true): '
-            'runs an evolved genome on /joint_states + /imu -> /effort_controller/commands '
-            '(parameters: genome_path, input_pairing realtime|exact, max_joint_state_age_s, '
-            'max_imu_age_s, autostart, ' + ', '.join(s.name for s in SETTINGS) +
-            '; see docs/ros.md).')
-        parser.add_argument('--genome', default='', help='genome file (.npz); or the '
-                            'genome_path parameter')
-        args = parser.parse_args(ros_args_stripped(argv))
-        cls = controller_node_class()
-        return run_node(lambda: cls(args.genome), argv)
-
-    return _main()
-
-
-if __name__ == '__main__':
     sys.exit(main())

@@ -272,12 +272,17 @@ class ExactPairing(_Inputs):
                     new_episode=new_episode, stamp=stamp)
 
 
+MAX_INPUT_AGE_S = 0.1
+"""Real time: the default age limit of each input, seconds (the controller node's
+``max_joint_state_age_s`` and ``max_imu_age_s`` parameters default to it)."""
+
+
 @dataclass
 class AgeLimits:
     """Real time: the oldest each input's latest good reading may be, seconds (> 0)."""
 
-    joint_states_s: float = 0.1
-    imu_s: float = 0.1
+    joint_states_s: float = MAX_INPUT_AGE_S
+    imu_s: float = MAX_INPUT_AGE_S
 
     def __post_init__(self):
         for name in ('joint_states_s', 'imu_s'):

@@ -30,11 +30,12 @@ SIM, CONTROLLER, EVOLUTION = 'lowg_rover_sim', 'lowg_snn_controller', 'lowg_evol
 PACKAGES = (SIM, CONTROLLER, EVOLUTION)
 #: the modules of lowg_rover_sim that import no mujoco or gymnasium: all a controller may use
 CONTROLLER_MAY_USE = ('spec', 'config', 'typed_config', 'cli', 'node_runner', 'spin',
-                      'resources')
+                      'resources', 'node_parameters', 'ros_parameters')
 #: the sim core of issue 12: model, tasks, vec env, physics, kernels (and the spec)
 SIM_CORE = ('spec', 'rover_model', 'tasks', 'vec_env', 'gym_env', 'physics',
             'physics_kernels', 'rover_kernels')
-CONTROLLER_NODE = f'{CONTROLLER}.controller_node'
+#: the controller modules that may import rclpy: the node and its command
+CONTROLLER_NODE = (f'{CONTROLLER}.controller_node', f'{CONTROLLER}.controller_main')
 ROS_PACKAGES = ('rclpy', 'rosidl_runtime_py', 'builtin_interfaces', 'std_msgs', 'std_srvs',
                 'sensor_msgs', 'geometry_msgs', 'nav_msgs', 'rosgraph_msgs', 'tf2_msgs',
                 'rcl_interfaces')
@@ -154,7 +155,7 @@ def _crossings(module: str, outside) -> list[str]:
 def test_the_layers_are_where_the_test_looks():
     """The lists below name modules that exist (a rename must update this test)."""
     missing = [f'{SIM}.{m}' for m in SIM_CORE if f'{SIM}.{m}' not in MODULES]
-    missing += [m for m in (CONTROLLER_NODE,) if m not in MODULES]
+    missing += [m for m in CONTROLLER_NODE if m not in MODULES]
     assert not missing, f'modules named by test_layers.py do not exist: {missing}'
 
 
@@ -208,7 +209,7 @@ def test_the_sim_core_reaches_no_controller_evolution_or_ros(module):
 
 
 @pytest.mark.parametrize('module', sorted(m for m in MODULES
-                                          if _top(m) == CONTROLLER and m != CONTROLLER_NODE))
+                                          if _top(m) == CONTROLLER and m not in CONTROLLER_NODE))
 def test_the_controller_core_reaches_no_ros_and_no_simulator(module):
     allowed = {SIM} | {f'{SIM}.{m}' for m in CONTROLLER_MAY_USE}
 

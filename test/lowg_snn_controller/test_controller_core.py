@@ -49,7 +49,8 @@ def test_controller_package_imports_and_runs_without_mujoco_or_gymnasium(tmp_pat
         import lowg_snn_controller
         for module in pkgutil.iter_modules(lowg_snn_controller.__path__):
             __import__(f'lowg_snn_controller.{{module.name}}')
-        from lowg_snn_controller.controller_node import controller_node_class, main
+        from lowg_snn_controller.controller_node import ControllerNode
+        from lowg_snn_controller.controller_main import main
         from lowg_snn_controller.rover_controller import RoverController
         core = RoverController.from_file({str(path)!r})
         efforts = core.efforts(np.linspace(-1, 1, 35))
@@ -63,10 +64,11 @@ def test_controller_package_imports_and_runs_without_mujoco_or_gymnasium(tmp_pat
     assert done.returncode == 0, done.stderr
     loaded = set(done.stdout.split())
     # the spec and what it reads its numbers with (the loader's ConfigError is the cli's
-    # UserError); nothing of the sim core
+    # UserError), the parameter schema and its declaration; nothing of the sim core
     assert loaded <= {'lowg_rover_sim.spec', 'lowg_rover_sim.config',
                       'lowg_rover_sim.typed_config', 'lowg_rover_sim.resources',
-                      'lowg_rover_sim.cli'}, loaded
+                      'lowg_rover_sim.cli', 'lowg_rover_sim.node_parameters',
+                      'lowg_rover_sim.ros_parameters'}, loaded
 
 
 @pytest.mark.parametrize('task', ALL_ROVER_TASKS)
