@@ -45,25 +45,23 @@ Topics (relative names: a namespace moves them all):
 - service ``~/rearm`` (std_srvs/Trigger): clear a latched tilt stop while active
   (refused while still tilted); deactivate + activate does the same.
 
-Parameters (:data:`lowg_snn_controller.controller_parameters.CONTROLLER_PARAMETERS`,
-declared with their type, range and description, all read-only but ``genome_path``; a
-bad value stops the node with one line; the table in ``docs/ros.md``):
+Parameters: :data:`lowg_snn_controller.controller_parameters.CONTROLLER_PARAMETERS`
+(names, types, defaults, ranges, descriptions; the table in ``docs/ros.md``), declared
+from it, all read-only but ``genome_path``; a bad value stops the node with one line.
+``input_pairing`` chooses how inputs make a step:
 
-- ``input_pairing`` (string, default ``realtime``): ``realtime``, for a rover's drivers:
-  a steady timer at the genome's control step (``control_dt_s`` of the rover spec,
-  0.02 s) uses the latest joint state and IMU sample, each no older than its age limit;
-  inputs best effort (sensor-data QoS, which matches reliable and best-effort drivers).
-  ``exact``: a joint state and an IMU sample with the same stamp make one step at once,
-  as the lockstep sim needs (reliable, depth 10; one command per pair, its label
-  ``efforts@<sec>.<nanosec>``); the project's graph evaluation selects it.
-- ``max_joint_state_age_s``, ``max_imu_age_s`` (double, in [0.001, 10], default 0.1):
-  real time, how old the latest good reading of each input may be.
-- ``autostart`` (bool, default false): see above.
-- ``safe_damping_nms_per_rad``, ``max_tilt_rad``, ``soft_start_s``,
-  ``effort_limit_scale``, ``timing_window_s`` (double): :data:`lowg_snn_controller.
-  safety.SETTINGS` (defaults 5 N m s/rad, 0.6 rad, 1.5 s, 1.0, 10 s; why 0.6 rad:
-  :mod:`lowg_snn_controller.safety`).
-- ``genome_path`` (string): the genome file; setting it swaps the genome.
+- ``realtime``, for a rover's drivers: a steady timer at the genome's control step
+  (``control_dt_s`` of the rover spec, 0.02 s) uses the latest joint state and IMU sample,
+  each no older than its age limit (``max_joint_state_age_s``, ``max_imu_age_s``); inputs
+  best effort (sensor-data QoS, which matches reliable and best-effort drivers).
+- ``exact``: a joint state and an IMU sample with the same stamp make one step at once,
+  as the lockstep sim needs (reliable, depth 10; one command per pair, labelled
+  :func:`lowg_rover_sim.spec.efforts_label` of their stamp); the project's graph
+  evaluation selects it.
+
+The safety settings (``safe_damping_nms_per_rad``, ``max_tilt_rad``, ``soft_start_s``,
+``effort_limit_scale``, ``timing_window_s``) are :data:`lowg_snn_controller.safety.
+SETTINGS` (why 0.6 rad: :mod:`lowg_snn_controller.safety`).
 
 Faults (realtime; every one sends the safe command, leg damping by default; see
 :mod:`lowg_snn_controller.control_loop`): stale or missing input (warned, throttled; the
