@@ -7,7 +7,9 @@ Layers (each imports only those above it in this list):
 - the sim core: ``rover_model``, ``tasks``, ``physics``, ``vec_env`` (``make_vec``, a
   batched ``gymnasium.vector.VectorEnv``), ``gym_env`` (each rover task a registered
   ``gymnasium.Env``);
-- the ROS 2 adapter: ``sim_node``.
+- the ROS 2 adapter: ``sim_parameters`` (the node's parameter schema, no ROS; with
+  ``node_parameters``, the schema type, and ``ros_parameters``, its declaration),
+  ``sim_node`` (the node class), ``sim_main`` (``lowg-sim``).
 
 Importing this package imports neither mujoco nor gymnasium: the names below load their
 module on first use, and ``lowg_rover_sim.gym_env`` registers the Gymnasium ids
