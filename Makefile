@@ -39,12 +39,17 @@ render-deps: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
+# two pytest-xdist workers (TEST_JOBS=0: one process); test/conftest.py says how they share
+TEST_JOBS ?= 2
+XDIST = $(if $(filter-out 0,$(TEST_JOBS)),-n $(TEST_JOBS) --dist loadgroup)
+
 test: $(STAMP) render-deps lint
-	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-42} $(BIN)/python -m pytest -q
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-42} $(BIN)/python -m pytest -q $(XDIST)
 
 # markers: test/conftest.py; under 90 s on 2 cores (benchmarks/README.md)
 test-fast: $(STAMP)
-	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-42} $(BIN)/python -m pytest -q -m 'not ros and not ray and not slow'
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-42} $(BIN)/python -m pytest -q $(XDIST) \
+	  -m 'not ros and not ray and not slow'
 
 evolve: $(STAMP) render-deps
 	$(BIN)/lowg-evolve --config config/evolve_quick.yaml --out runs/moon_snn_de --force

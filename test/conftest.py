@@ -10,15 +10,23 @@ and the markers of the suite, applied here by path so that the test files need n
   ``addopts``); ``pytest -m soak`` (or ``-m slow``) runs it.
 
 ``make test-fast`` is ``pytest -m "not ros and not ray and not slow"``; ``make test`` runs all
-but the soak. A test that takes over 10 s and is neither ROS nor Ray belongs in :data:`SLOW`.
+but the soak. Both run on two pytest-xdist workers (``-n 2 --dist loadgroup``): a test file is
+one unit of the schedule (its module fixtures are built once), the Ray tests are one unit
+together (one local cluster at a time), and each worker has a ROS domain of its own.
+A test that takes over 10 s and is neither ROS nor Ray belongs in :data:`SLOW`.
 Every test fails after setup.cfg's ``timeout`` (300 s), the longest after theirs (:data:`LONG`).
 """
 import os
 from pathlib import Path
+import signal
 
 import pytest
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+# A suite started in the background (`make test &`) inherits an ignored SIGINT, and so would
+# every process it starts: the tests of Ctrl-C need it delivered (children get the default)
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 os.environ.setdefault('ROS_DOMAIN_ID', '42')
 os.environ.setdefault('MUJOCO_GL', 'egl')
 
@@ -114,3 +122,14 @@ def pytest_collection_modifyitems(config, items):
         if stale:
             raise pytest.UsageError(f'test/conftest.py SLOW names tests or fixtures that do not '
                                     f'exist (renamed?): {", ".join(stale)}')
+    if getattr(config.option, 'dist', 'no') == 'loadgroup':
+        _schedule_by_file(items)
+
+
+def _schedule_by_file(items) -> None:
+    """For ``--dist loadgroup``: one group per test file, the Ray tests one group of their
+    own, scheduled first (the longest unit, so that it does not end last)."""
+    for item in items:
+        ray = item.get_closest_marker('ray') is not None
+        item.add_marker(pytest.mark.xdist_group('ray' if ray else Path(item.fspath).name))
+    items.sort(key=lambda item: item.get_closest_marker('ray') is None)

@@ -3,6 +3,7 @@ returns as headless, genome swap checks, bad commands and bad parameters at the 
 import array
 import math
 import re
+import time
 
 import numpy as np
 import pytest
@@ -82,6 +83,12 @@ def test_sim_parameters_validated(graph, name, value, reason):
     assert re.match(reason, message[len(prefix):]), message
 
 
+def _most_dropped(sim_log) -> int:
+    """The largest '(N dropped so far)' the sim has logged (0 before any)."""
+    counts = re.findall(r'\((\d+) dropped so far\)', sim_log.read_text())
+    return max(map(int, counts), default=0)
+
+
 def test_bad_commands_dropped_counted_and_sim_keeps_running(graph, genomes):
     from std_msgs.msg import Float64MultiArray
 
@@ -96,18 +103,26 @@ def test_bad_commands_dropped_counted_and_sim_keeps_running(graph, genomes):
             msg = Float64MultiArray()
             msg.data = array.array('d', data)
             pub.publish(msg)
-        probe.spin_for(1.2)  # past the 1 s warning throttle
-        msg = Float64MultiArray()
-        msg.data = array.array('d', [math.nan] * 13)
-        pub.publish(msg)
-        probe.spin_for(0.5)
+        published = len(bad)
+        sim_log = graph._dir / 'logs' / 'sim.log'
+        deadline = time.monotonic() + 30.0
+        # past the 1 s warning throttle, until a warning counts more than the bad batch (on a
+        # loaded machine the batch may be handled late, and the next warning throttled)
+        while _most_dropped(sim_log) <= len(bad):
+            assert time.monotonic() < deadline, sim_log.read_text()
+            probe.spin_for(1.2)
+            msg = Float64MultiArray()
+            msg.data = array.array('d', [math.nan] * 13)
+            pub.publish(msg)
+            published += 1
+        probe.spin_for(0.2)
     finally:
         probe.close()
     after = graph.evaluate(genomes[:1], SEEDS[:1])
     np.testing.assert_array_equal(after.returns, before.returns)
-    log = (graph._dir / 'logs' / 'sim.log').read_text()
+    log = sim_log.read_text()
     assert f'dropped a command on {topic}: 12 values, expected 13' in log
-    assert f'({len(bad) + 1} dropped so far)' in log
+    assert len(bad) < _most_dropped(sim_log) <= published, log
     assert 'Traceback' not in log
 
 
