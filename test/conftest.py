@@ -131,5 +131,5 @@ def _schedule_by_file(items) -> None:
     own, scheduled first (the longest unit, so that it does not end last)."""
     for item in items:
         ray = item.get_closest_marker('ray') is not None
-        item.add_marker(pytest.mark.xdist_group('ray' if ray else Path(item.fspath).name))
+        item.add_marker(pytest.mark.xdist_group('ray' if ray else str(item.fspath)))
     items.sort(key=lambda item: item.get_closest_marker('ray') is None)
