@@ -4,9 +4,10 @@ Layers (each imports only those above it in this list):
 
 - ``spec``: the rover's joint order, effort limits, observation layout, topic and frame
   names; no mujoco, no gymnasium (what a controller on a real rover needs);
-- the sim core: ``rover_model``, ``tasks``, ``physics``, ``vec_env`` (``make_vec``, a
-  batched ``gymnasium.vector.VectorEnv``), ``gym_env`` (each rover task a registered
-  ``gymnasium.Env``);
+- the sim core: ``rover_model``, ``task_base`` (the base class), ``rover_task`` and
+  ``benchmark_tasks`` (the tasks), ``tasks`` (their registry, ``make_task``), ``physics``,
+  ``vec_env`` (``make_vec``, a batched ``gymnasium.vector.VectorEnv``), ``gym_env`` (each
+  rover task a registered ``gymnasium.Env``);
 - the ROS 2 adapter: ``sim_node``.
 
 Importing this package imports neither mujoco nor gymnasium: the names below load their
@@ -24,6 +25,9 @@ _LAZY = {
     'env_id': 'gym_env', 'register_envs': 'gym_env', 'RoverEnv': 'gym_env',
 }
 
+_FROM_WORLDS_FILE = ('TASKS', 'ROVER_TASKS', 'VARIANT_TASKS')
+"""Read from the worlds file at each use (``lowg_rover_sim.tasks``), never kept here."""
+
 __all__ = sorted(_LAZY)
 
 
@@ -32,7 +36,8 @@ def __getattr__(name: str):
     if module is None:
         raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
     value = getattr(importlib.import_module(f'{__name__}.{module}'), name)
-    globals()[name] = value
+    if name not in _FROM_WORLDS_FILE:
+        globals()[name] = value
     return value
 
 

@@ -1,7 +1,8 @@
 """Gymnasium's v5 MuJoCo benchmarks as batched tasks (thesis 4.4: the thesis used their
 v2 ancestors, which no longer install).
 
-Each class is one ``gymnasium.make('<Name>-v5')`` with its default arguments: the same
+Each class is one ``gymnasium.make('<Name>-v5')``, registered under its task name in
+:data:`lowg_rover_sim.tasks.TASK_CLASSES`, with its default arguments: the same
 model file, frame skip, observation, reward terms, termination and reset noise, computed
 for a batch of environments at once (``test_gymnasium_equivalence.py`` steps them against
 Gymnasium itself). The vector env steps their physics as Gymnasium does (one persistent
@@ -14,7 +15,7 @@ import gymnasium
 import mujoco
 import numpy as np
 
-from lowg_rover_sim.tasks import Task
+from lowg_rover_sim.task_base import Task
 
 #: the model files of Gymnasium's MuJoCo environments
 ASSETS = Path(gymnasium.__file__).parent / 'envs' / 'mujoco' / 'assets'
@@ -27,6 +28,7 @@ class GymnasiumTask(Task):
 
     xml: str
     default_reset_noise_scale = 0.1
+    ctrlrange_action_space = True
 
     def __init__(self):
         self.model = mujoco.MjModel.from_xml_path(str(ASSETS / self.xml))
@@ -77,7 +79,6 @@ class SwimmerTask(GymnasiumTask):
     Never terminates; truncated after 1000 control steps of 0.04 s (frame skip 4).
     """
 
-    name = 'swimmer'
     xml = 'swimmer.xml'
     frame_skip = 4
     reward_terms = ('reward_forward', 'reward_ctrl')
@@ -125,7 +126,6 @@ class HalfCheetahTask(GymnasiumTask):
     Never terminates; truncated after 1000 control steps of 0.05 s (frame skip 5).
     """
 
-    name = 'halfcheetah'
     xml = 'half_cheetah.xml'
     frame_skip = 5
     reward_terms = ('reward_forward', 'reward_ctrl')
@@ -174,7 +174,6 @@ class AntTask(GymnasiumTask):
     0.05 s (frame skip 5).
     """
 
-    name = 'ant'
     xml = 'ant.xml'
     frame_skip = 5
     needs_cfrc_ext = True
@@ -216,6 +215,3 @@ class AntTask(GymnasiumTask):
         }
         return terms, ~healthy
 
-
-#: task name -> class, the names of ``tasks.BENCHMARK_TASKS``
-BENCHMARK_TASK_CLASSES = {cls.name: cls for cls in (SwimmerTask, HalfCheetahTask, AntTask)}

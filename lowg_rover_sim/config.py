@@ -6,6 +6,12 @@ variants and overrides of :class:`RewardConfig`) hold what differs. Both are rea
 :mod:`lowg_rover_sim.typed_config`: an unknown key, a duplicate key or a value of the wrong
 type or range is refused with one line naming the file and the key.
 
+The worlds are the entries of ``worlds.yaml``'s ``worlds`` and ``variants`` sections, and
+nothing else: :func:`world_names` and :func:`variant_names` read them, so a new world of
+the rover is one line there. The file read is ``config/worlds.yaml``, or the file that the
+environment variable ``LOWG_WORLDS`` (:data:`WORLDS_ENV`) names, or a ``path`` argument;
+each file is read and checked once (again only when it changes).
+
 ``rover.yaml`` is not a ROS parameter file: the physics settings build the MuJoCo model
 that the headless evaluator, the sim node and the controller's rover spec (effort limits)
 share, so they are not parameters of one node. The sim node's own parameters are those it
@@ -14,6 +20,8 @@ declares (``ros2 param list /lowg_sim``).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+import functools
+import os
 from pathlib import Path
 from typing import Any
 
@@ -34,8 +42,13 @@ EARTH_GRAVITY_MPS2 = 9.81
 
 __all__ = ['ConfigError', 'DEFAULT_FITNESS', 'EARTH_GRAVITY_MPS2', 'FitnessRegime',
            'load_fitness_regimes', 'load_sim_config', 'load_worlds', 'read_yaml',
-           'RewardConfig', 'SimConfig', 'VariantSpec', 'WorldConfig', 'WorldSpec',
-           'WorldsFile']
+           'RewardConfig', 'SimConfig', 'variant_names', 'VariantSpec', 'WORLDS_ENV',
+           'world_names', 'WorldConfig', 'worlds_path', 'WorldSpec', 'WorldsFile']
+
+WORLDS_ENV = 'LOWG_WORLDS'
+"""The environment variable that names another worlds file than ``config/worlds.yaml``
+(a world added for an experiment, the extension test's): every command, and every worker
+process it starts, then reads the worlds from there."""
 
 DEFAULT_FITNESS = 'default'
 """The fitness regime of a run that names none (``make evolve``'s, and every run made
@@ -221,8 +234,33 @@ def load_sim_config(path: Path | str | None = None, **overrides) -> SimConfig:
     return from_mapping(SimConfig, overrides, where='sim config override', base=sim)
 
 
+def worlds_path(path: Path | str | None = None) -> Path:
+    """The worlds file read: ``path``, else ``$LOWG_WORLDS``, else ``config/worlds.yaml``."""
+    return Path(path or os.environ.get(WORLDS_ENV) or resource_path('config', 'worlds.yaml'))
+
+
 def _worlds_file(path: Path | str | None = None) -> WorldsFile:
-    return load_file(WorldsFile, path or resource_path('config', 'worlds.yaml'))
+    path = worlds_path(path)
+    try:
+        stat = path.stat()
+    except OSError:
+        return load_file(WorldsFile, path)  # its one-line refusal
+    return _load_worlds_file(str(path), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=16)
+def _load_worlds_file(path: str, _mtime_ns: int, _size: int) -> WorldsFile:
+    return load_file(WorldsFile, path)
+
+
+def world_names(path: Path | str | None = None) -> tuple[str, ...]:
+    """The worlds of the rover (``worlds.yaml``'s ``worlds``, in the file's order)."""
+    return tuple(_worlds_file(path).worlds)
+
+
+def variant_names(path: Path | str | None = None) -> tuple[str, ...]:
+    """The named variants of the worlds (``worlds.yaml``'s ``variants``, Appendix B)."""
+    return tuple(_worlds_file(path).variants)
 
 
 def load_fitness_regimes(path: Path | str | None = None) -> dict[str, FitnessRegime]:

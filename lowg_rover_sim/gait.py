@@ -86,8 +86,8 @@ def verdict(ended_by: str, speed_mps: float) -> str:
 class GaitRecorder:
     """Accumulates the gait metrics of ``n`` rover episodes (one per row of a vector env).
 
-    ``task``: a :class:`~lowg_rover_sim.tasks.RoverTask`; ``buffers``: the env's
-    :class:`~lowg_rover_sim.tasks.StepBuffers`, holding the episodes' start states when
+    ``task``: a :class:`~lowg_rover_sim.rover_task.RoverTask`; ``buffers``: the env's
+    :class:`~lowg_rover_sim.task_base.StepBuffers`, holding the episodes' start states when
     the recorder is made. Call :meth:`step` after every control step, :meth:`episodes`
     at the end.
     """

@@ -6,12 +6,12 @@ bit-identical to the same episode inside any batch.
 import gymnasium as gym
 import numpy as np
 
-from lowg_rover_sim.spec import ROVER_TASKS, VARIANT_TASKS
+from lowg_rover_sim.spec import rover_task_names
 from lowg_rover_sim.vec_env import make_vec
 
 
 class RoverEnv(gym.Env):
-    """The rover on one world; see :class:`lowg_rover_sim.tasks.RoverTask` for the
+    """The rover on one world; see :class:`lowg_rover_sim.rover_task.RoverTask` for the
     observation, action and reward tables.
 
     Keyword arguments: ``task`` (a rover task name), ``reset_noise_scale`` (float, None =
@@ -52,7 +52,7 @@ def env_id(task: str) -> str:
 
 
 def register_envs() -> None:
-    for task in ROVER_TASKS + VARIANT_TASKS:
+    for task in rover_task_names():
         if env_id(task) not in gym.registry:
             gym.register(env_id(task), entry_point='lowg_rover_sim.gym_env:RoverEnv',
                          kwargs={'task': task}, max_episode_steps=None)

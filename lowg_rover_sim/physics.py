@@ -22,7 +22,7 @@ the same, bit for bit, with any number of threads.
 ``step`` returns the seconds to count as physics: the wall time of the parallel step, or
 with one Python thread only the time inside ``mj_step`` (the single-thread reference of
 ``lowg-bench``). Each fills the vector env's
-:class:`~lowg_rover_sim.tasks.StepBuffers`: ``time_s``, ``qpos`` and ``qvel`` are views of
+:class:`~lowg_rover_sim.task_base.StepBuffers`: ``time_s``, ``qpos`` and ``qvel`` are views of
 the state rows; the rest is copied after each step.
 """
 from concurrent.futures import ThreadPoolExecutor
@@ -35,7 +35,7 @@ from mujoco.batch import Batch, SimulationError
 import numpy as np
 
 from lowg_rover_sim import physics_kernels
-from lowg_rover_sim.tasks import StepBuffers, Task
+from lowg_rover_sim.task_base import StepBuffers, Task
 
 INTEGRATION = mujoco.mjtState.mjSTATE_INTEGRATION.value
 CTRL = mujoco.mjtState.mjSTATE_CTRL.value
@@ -202,3 +202,7 @@ def _data_of(m: mujoco.MjModel, row: np.ndarray) -> mujoco.MjData:
     mujoco.mj_setState(m, d, row, INTEGRATION)
     mujoco.mj_forward(m, d)
     return d
+
+
+BACKENDS = {'batch': BatchPhysics, 'threaded': ThreadedPhysics}
+"""Backend name -> class; a task names its own (``Task.physics_backend``)."""

@@ -1,6 +1,6 @@
 """Compiled (numba) reward, termination and observation of the rover task, one pass per row.
 
-The NumPy code of :class:`~lowg_rover_sim.tasks.RoverTask` (``observe``, ``reward``) is
+The NumPy code of :class:`~lowg_rover_sim.rover_task.RoverTask` (``observe``, ``reward``) is
 the definition; this kernel computes the same numbers in one pass over the rows instead
 of a few dozen NumPy calls, each of which reads the batch again from memory the physics
 threads have just written. ``RoverTask.step_outputs`` runs it for every rover step.

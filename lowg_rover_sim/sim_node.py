@@ -69,9 +69,8 @@ import sys
 import numpy as np
 
 from lowg_rover_sim.sim_loop import MODES, Publish
-from lowg_rover_sim.spec import ALL_ROVER_TASKS
+from lowg_rover_sim.spec import DEFAULT_TASK, rover_task_names
 
-ROVER_TASKS = ALL_ROVER_TASKS
 RESULT_LABEL = 'return|length|failure|episode_seed|episode_id'
 NODE_NAME = 'lowg_sim'
 #: realtime mode: the IMU's stamp after the joint states' (see the module docstring)
@@ -155,11 +154,11 @@ def _make_node_class():
     class SimNode(Node):
         """The sim node (see the module docstring)."""
 
-        def __init__(self, task: str = 'moon', mode: str = 'lockstep', **defaults):
+        def __init__(self, task: str = DEFAULT_TASK, mode: str = 'lockstep', **defaults):
             super().__init__(NODE_NAME)
             self._defaults = defaults
             self._declare('task', task, 'rover task (world), fixed at start: '
-                          + ', '.join(ROVER_TASKS), read_only=True)
+                          + ', '.join(rover_task_names()), read_only=True)
             self._declare('mode', mode, 'lockstep (each step waits for its command) or '
                           'realtime (timer, last command held, watchdog), fixed at start',
                           read_only=True)
@@ -184,9 +183,9 @@ def _make_node_class():
                           '~/reset)', read_only=True)
             task = self.get_parameter('task').value
             mode = self.get_parameter('mode').value
-            if task not in ROVER_TASKS:
+            if task not in rover_task_names():
                 raise ValueError(f'task {task!r} is not a rover task; valid: '
-                                 f'{", ".join(ROVER_TASKS)}')
+                                 f'{", ".join(rover_task_names())}')
             if mode not in MODES:
                 raise ValueError(f'mode {mode!r}: expected lockstep or realtime')
             noise = self.get_parameter('reset_noise_scale').value
@@ -472,7 +471,7 @@ def parse_args(argv=None):
     parser = argparse.ArgumentParser(
         prog='lowg-sim', description='The lowg rover simulation node (ROS 2). ROS '
         'parameters (--ros-args -p name:=value) override these options.')
-    parser.add_argument('--task', default='moon', choices=ROVER_TASKS)
+    parser.add_argument('--task', default=DEFAULT_TASK, choices=rover_task_names())
     parser.add_argument('--mode', default='lockstep', choices=MODES)
     parser.add_argument('--seed', type=int, default=None, help='episode_seed parameter')
     parser.add_argument('--max-steps', type=int, default=None, help='max_steps parameter')

@@ -25,6 +25,7 @@ import functools
 
 import numpy as np
 
+from lowg_rover_sim import config
 from lowg_rover_sim.config import load_sim_config, SimConfig
 
 LEGS = ('front_left', 'front_right', 'rear_left', 'rear_right')
@@ -43,12 +44,30 @@ LIMB_LINKS = tuple(f'{leg}_{part}' for leg in LEGS for part in ('arm', 'forearm'
 BODY_LINK = 'base_link'
 WHEEL_LINK = 'wheel'
 
-ROVER_TASKS = ('mars', 'moon', 'ceres', 'earth')
-"""The rover's worlds (``config/worlds.yaml``)."""
-VARIANT_TASKS = ('ceres_low_movement_cost',)
-"""Named variants of a world (Appendix B)."""
-ALL_ROVER_TASKS = ROVER_TASKS + VARIANT_TASKS
-"""Every task this spec describes: a controller node drives any of them."""
+DEFAULT_TASK = 'moon'
+"""The task of a run, a node or a command that names none (``make evolve``'s)."""
+
+
+def rover_task_names(worlds_path=None) -> tuple[str, ...]:
+    """Every task this spec describes, the worlds then their variants, as
+    ``config/worlds.yaml`` (or ``worlds_path``, or ``$LOWG_WORLDS``) lists them: a
+    controller node drives any of them."""
+    return config.world_names(worlds_path) + config.variant_names(worlds_path)
+
+
+_NAMES = {
+    'ROVER_TASKS': config.world_names,
+    'VARIANT_TASKS': config.variant_names,
+    'ALL_ROVER_TASKS': rover_task_names,
+}
+
+
+def __getattr__(name: str):
+    """``ROVER_TASKS`` (the worlds), ``VARIANT_TASKS`` (their variants, Appendix B) and
+    ``ALL_ROVER_TASKS`` (both): read from the worlds file at each use, never typed here."""
+    if name in _NAMES:
+        return _NAMES[name]()
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
 
 OBSERVATION_LAYOUT = (
     ('leg_joint_position', slice(0, 12)),

@@ -5,7 +5,7 @@ that is the world (gravity, thesis 4.5), the reward weights and survival reward,
 rover's physics (the legs' passive stiffness and damping, friction, episode length).
 :class:`TaskDefinition` names them compactly (the task, a fitness regime of
 ``config/worlds.yaml`` and overrides); :func:`resolve` turns it into the world and physics
-settings a :class:`~lowg_rover_sim.tasks.RoverTask` is built from, and :func:`describe`
+settings a :class:`~lowg_rover_sim.rover_task.RoverTask` is built from, and :func:`describe`
 into the full record (every number) that a run directory and a genome file keep.
 
 The layers, lowest first: ``RewardConfig``/``SimConfig`` defaults, ``worlds.yaml``'s
@@ -29,7 +29,7 @@ from lowg_rover_sim.config import (
     SimConfig,
     WorldConfig,
 )
-from lowg_rover_sim.spec import ALL_ROVER_TASKS
+from lowg_rover_sim.spec import rover_task_names
 from lowg_rover_sim.typed_config import ConfigError, from_mapping, invalid
 
 __all__ = ['describe', 'resolve', 'TaskDefinition']
@@ -70,10 +70,10 @@ def as_definition(task: str | TaskDefinition) -> TaskDefinition:
     return task if isinstance(task, TaskDefinition) else TaskDefinition(str(task))
 
 
-def check(definition: TaskDefinition, *, rover_task: bool) -> None:
+def check(definition: TaskDefinition, *, rover_task: bool, worlds_path=None) -> None:
     """Refuse, with one line (ConfigError), a regime that does not exist, an override of
     an unknown field or out of range, or any of them on a task that is not the rover's."""
-    regimes = load_fitness_regimes()
+    regimes = load_fitness_regimes(worlds_path)
     if definition.fitness not in regimes:
         raise invalid('fitness', 'one of ' + ', '.join(regimes), definition.fitness)
     if not rover_task and not definition.is_default:
@@ -89,7 +89,7 @@ def resolve(definition: TaskDefinition, *, sim_config: SimConfig | None = None,
     """The world (its reward weights resolved) and the physics settings of a rover task.
 
     ``sim_config``: the base physics settings (default ``config/rover.yaml``)."""
-    check(definition, rover_task=True)
+    check(definition, rover_task=True, worlds_path=worlds_path)
     world = load_worlds(worlds_path)[definition.task]
     regime = load_fitness_regimes(worlds_path)[definition.fitness]
     reward = from_mapping(RewardConfig, regime.reward, base=world.reward, key='reward')
@@ -106,7 +106,7 @@ def describe(definition: TaskDefinition, *, reset_noise_scale: float | None = No
     ``final.json`` and a genome file record. ``reset_noise_scale``/``steps``: the run's
     (None: the task's own)."""
     record = definition.to_dict()
-    if definition.task not in ALL_ROVER_TASKS:  # a benchmark: Gymnasium's reward
+    if definition.task not in rover_task_names():  # a benchmark: Gymnasium's reward
         record.update(reset_noise_scale=reset_noise_scale, episode_steps=steps)
         return record
     world, sim = resolve(definition)

@@ -30,8 +30,9 @@ import mujoco
 import numpy as np
 
 from lowg_rover_sim.efforts import clamp_to_limits
-from lowg_rover_sim.physics import BatchPhysics, ThreadedPhysics
-from lowg_rover_sim.tasks import finite_rows, make_task, RoverTask, StepBuffers, Task
+from lowg_rover_sim.physics import BACKENDS
+from lowg_rover_sim.task_base import finite_rows, StepBuffers, Task
+from lowg_rover_sim.tasks import make_task
 
 
 def default_threads() -> int:
@@ -82,7 +83,7 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         self.metadata = {'autoreset_mode': AutoresetMode.NEXT_STEP if autoreset
                          else AutoresetMode.DISABLED, 'render_fps': round(1 / task.dt_s)}
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, (task.act_dim,), np.float64)
-        if task.name in ('swimmer', 'halfcheetah', 'ant'):
+        if task.ctrlrange_action_space:
             low, high = self.model.actuator_ctrlrange.T.astype(np.float32)
             self.single_action_space = gym.spaces.Box(low, high, dtype=np.float32)
         self.single_observation_space = gym.spaces.Box(-np.inf, np.inf, (task.obs_dim,),
@@ -91,8 +92,7 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space,
                                                               num_envs)
         self._buf = StepBuffers.allocate(self.model, self.num_envs, task.needs_cfrc_ext)
-        backend = BatchPhysics if isinstance(task, RoverTask) else ThreadedPhysics
-        self.physics = backend(task, self.num_envs, self.num_threads)
+        self.physics = BACKENDS[task.physics_backend](task, self.num_envs, self.num_threads)
         """The backend that steps the batch (:mod:`lowg_rover_sim.physics`): one
         ``step(efforts, rows, buffers) -> seconds`` call per control step, ``efforts`` the
         C-ordered (len(rows), nu) rows of the environments that step (``rows`` None: all of
@@ -105,7 +105,7 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         self._done = np.ones(self.num_envs, dtype=bool)
         self._pending_reset = np.zeros(self.num_envs, dtype=bool)
         self._step_time_s = float(self.model.opt.timestep) * task.frame_skip
-        self._clamps = isinstance(task, RoverTask)  # the limits rule: see the module
+        self._clamps = task.clamps_to_limits  # the limits rule: see the module
         self.clamped_values = 0
         """Finite actions or efforts clamped to their limits so far (rover tasks)."""
 

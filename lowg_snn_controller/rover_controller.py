@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lowg_rover_sim.spec import ACT_DIM, ALL_ROVER_TASKS, OBS_DIM, rover_spec, RoverSpec
+from lowg_rover_sim.spec import ACT_DIM, OBS_DIM, rover_spec, rover_task_names, RoverSpec
 
 from .genome_file import GenomeRecord, load_genome
 from .layers import padded_rows
@@ -35,7 +35,7 @@ def genome_swap_problem(record: GenomeRecord, policy) -> str | None:
 class RoverController:
     """One genome's policy for one rover, stepped one control step at a time.
 
-    ``record``: a loaded genome file for a rover task (``ALL_ROVER_TASKS``) whose policy
+    ``record``: a loaded genome file for a rover task (``spec.rover_task_names()``) whose policy
     takes the rover's (35,) observation and gives its (13,) action; anything else raises
     ValueError (one line). ``spec``: the rover's spec (default ``rover_spec()``, from
     ``config/rover.yaml``).
@@ -45,11 +45,11 @@ class RoverController:
         self.spec = spec or rover_spec()
         self.policy = record.policy()
         where = f'{path}: ' if path else ''
-        if record.task not in ALL_ROVER_TASKS or \
+        if record.task not in rover_task_names() or \
                 (self.policy.obs_dim, self.policy.act_dim) != (OBS_DIM, ACT_DIM):
             raise ValueError(f'{where}a genome for task {record.task!r} '
                              f'(obs {self.policy.obs_dim}, action {self.policy.act_dim}); the '
-                             f'controller drives the rover ({", ".join(ALL_ROVER_TASKS)}: '
+                             f'controller drives the rover ({", ".join(rover_task_names())}: '
                              f'obs {OBS_DIM}, action {ACT_DIM})')
         self.task = record.task
         self.genome_path = path

@@ -26,7 +26,7 @@ from lowg_evolution.evolve_cli import key_values
 from lowg_rover_sim.cli import cli_errors, UserError
 from lowg_rover_sim.config import load_fitness_regimes
 from lowg_rover_sim.gait import summarise
-from lowg_rover_sim.spec import ROVER_TASKS
+from lowg_rover_sim.spec import rover_task_names
 from lowg_rover_sim.task_definition import check, TaskDefinition
 from lowg_rover_sim.tasks import make_task
 from lowg_rover_sim.vec_env import make_vec
@@ -88,7 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--rover', metavar='KEY=VALUE', action='append', default=[],
                    help='rover physics override over the regime; repeatable')
     p.add_argument('--tasks', nargs='+', default=['mars', 'moon', 'ceres'],
-                   choices=ROVER_TASKS + ('ceres_low_movement_cost',))
+                   choices=rover_task_names())
     p.add_argument('--archs', nargs='+', default=list(ARCHS), choices=ARCHS)
     p.add_argument('--genomes', type=int, default=24, help='random genomes per architecture')
     p.add_argument('--episodes', type=int, default=2, help='episodes per genome')
