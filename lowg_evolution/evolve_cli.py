@@ -2,7 +2,8 @@
 
 Headless and batched by default; ``--graph`` evaluates every individual through the ROS 2
 sim and controller nodes instead. Settings come from a YAML preset (``--config``,
-e.g. ``config/evolve_thesis.yaml`` or ``config/evolve_quick.yaml``) and then the flags.
+e.g. ``config/evolve_thesis.yaml`` or ``config/evolve_quick.yaml``) and then the flags,
+one per run-config field (:mod:`lowg_evolution.run_flags`).
 
 One run per directory: while it works the run holds an exclusive OS lock on ``--out``
 (:mod:`lowg_evolution.run_lock`); another ``lowg-evolve`` there (fresh, ``--force`` or
@@ -10,52 +11,30 @@ One run per directory: while it works the run holds an exclusive OS lock on ``--
 N below the generations already done is refused.
 """
 import argparse
-import dataclasses
 from pathlib import Path
 import signal
 import sys
 import threading
 
 from lowg_evolution.evolution import Evolution, read_checkpoint, RunDirError, saved_config
-from lowg_evolution.run_config import ALGOS, ARCHS, load_run_config
+from lowg_evolution.run_config import load_run_config
+from lowg_evolution.run_flags import (  # key_values: also the old import path's
+    add_run_config_flags,
+    key_values,
+    mapping_flags,
+    scalar_flags,
+    with_overrides,
+)
 from lowg_evolution.run_lock import RunDirLock
 from lowg_rover_sim.cli import cli_errors, ros_args_stripped, UserError
-from lowg_rover_sim.tasks import TASKS
+
+__all__ = ['build_parser', 'key_values', 'main', 'with_overrides']
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='lowg-evolve', description=__doc__.split('\n\n')[0])
     p.add_argument('--config', type=Path, help='YAML preset of run settings')
-    p.add_argument('--task', choices=TASKS)
-    p.add_argument('--arch', choices=ARCHS)
-    p.add_argument('--algo', choices=ALGOS)
-    p.add_argument('--generations', type=int)
-    p.add_argument('--population', type=int)
-    p.add_argument('--episodes', type=int, help='episodes per new individual (thesis: 15)')
-    p.add_argument('--epoch', type=int, help='generations between re-tests (thesis: 100)')
-    p.add_argument('--seed', type=int)
-    p.add_argument('--retest-episodes', type=int,
-                   help='episodes of an epoch re-test (thesis: 30)')
-    p.add_argument('--final-episodes', type=int,
-                   help="episodes of the best individual's final test (thesis: 100)")
-    p.add_argument('--reset-noise-scale', type=float,
-                   help="initial-state noise in [0, 10) (default: the task's)")
-    p.add_argument('--fitness', metavar='NAME',
-                   help='fitness regime of config/worlds.yaml (default, thesis, walk; '
-                   'default: default)')
-    p.add_argument('--reward', metavar='KEY=VALUE', action='append', default=[],
-                   help='override a reward weight over the regime (RewardConfig field, e.g. '
-                   'survival_reward=0.5); repeatable')
-    p.add_argument('--rover', metavar='KEY=VALUE', action='append', default=[],
-                   help="override the rover's physics over the regime (SimConfig field, e.g. "
-                   'leg_stiffness_nm_per_rad=0); repeatable')
-    p.add_argument('--threads', type=int, help='physics threads (default: all cores)')
-    p.add_argument('--steps', type=int, help="episode length cap (default: the task's)")
-    p.add_argument('--early-stop', dest='early_stop', action='store_true', default=None,
-                   help="stop when an epoch's re-test does not raise the best (overrides the "
-                   "config's early_stop)")
-    p.add_argument('--no-early-stop', dest='early_stop', action='store_false',
-                   help='run every generation asked for (overrides the config)')
+    add_run_config_flags(p)
     p.add_argument('--out', type=Path, default=Path('runs/latest'), help='run directory')
     p.add_argument('--resume', action='store_true',
                    help='continue the run in --out with its saved settings (flags given '
@@ -112,12 +91,7 @@ def main(argv=None) -> int:
 
 
 def _main(args) -> int:
-    flags = dict(task=args.task, arch=args.arch, algo=args.algo,
-                 generations=args.generations, population=args.population,
-                 episodes=args.episodes, epoch=args.epoch, seed=args.seed,
-                 threads=args.threads, steps=args.steps, early_stop=args.early_stop,
-                 retest_episodes=args.retest_episodes, final_episodes=args.final_episodes,
-                 reset_noise_scale=args.reset_noise_scale, fitness=args.fitness)
+    flags = scalar_flags(args)
     checkpoint = args.out / 'checkpoint.npz'
     saved = saved_config(checkpoint) if args.resume and args.config is None \
         and checkpoint.is_file() else None
@@ -129,8 +103,7 @@ def _main(args) -> int:
         if args.resume and preset is None and (args.out / 'config.yaml').is_file():
             preset = args.out / 'config.yaml'  # continue with the run's own settings
         config = load_run_config(preset, **flags)
-    config = with_overrides(config, reward=key_values(args.reward, '--reward'),
-                            rover=key_values(args.rover, '--rover'))
+    config = with_overrides(config, **mapping_flags(args))
     try:
         return _run(args, config)
     except OSError as error:  # a full disk, a file that vanished: one line, no traceback
@@ -138,38 +111,6 @@ def _main(args) -> int:
             raise
         print(f'lowg-evolve: error: {error}', file=sys.stderr)
         return 1
-
-
-def key_values(items: list[str], flag: str) -> dict:
-    """``['a=1', 'b=0.5']`` -> ``{'a': 1, 'b': 0.5}`` (values read as YAML scalars)."""
-    import yaml
-
-    out = {}
-    for item in items:
-        key, sep, value = item.partition('=')
-        if not sep or not key.strip():
-            raise UserError(f'{flag} {item!r}: expected KEY=VALUE, e.g. {flag} '
-                            + ('survival_reward=0.5' if flag == '--reward'
-                               else 'leg_stiffness_nm_per_rad=0'))
-        try:
-            out[key.strip()] = yaml.safe_load(value)
-        except yaml.YAMLError:
-            raise UserError(f'{flag} {item!r}: {value!r} is not a number') from None
-    return out
-
-
-def with_overrides(config, *, reward: dict, rover: dict):
-    """``config`` with the flags' reward and rover overrides merged over its own."""
-    if not reward and not rover:
-        return config
-    from lowg_evolution.run_config import ConfigError
-
-    try:
-        return dataclasses.replace(config, reward={**config.reward, **reward},
-                                   rover={**config.rover, **rover})
-    except ConfigError as error:
-        flag = '--rover' if 'rover' in str(error).split(';')[0] else '--reward'
-        raise ConfigError(f'{flag}: {error}') from None
 
 
 class _CtrlC:

@@ -12,12 +12,14 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, get_args, Literal
+from typing import Any
 
+from lowg_evolution import optimizers
 from lowg_rover_sim import task_definition
 from lowg_rover_sim.config import DEFAULT_FITNESS
+from lowg_rover_sim.spec import DEFAULT_TASK
 from lowg_rover_sim.task_definition import TaskDefinition
-from lowg_rover_sim.tasks import BENCHMARK_TASKS, TASKS
+from lowg_rover_sim.tasks import BENCHMARK_TASKS, task_names
 from lowg_rover_sim.typed_config import (
     check_at_least,
     check_in,
@@ -28,25 +30,37 @@ from lowg_rover_sim.typed_config import (
     read_yaml,
 )
 from lowg_snn_controller.config import effective_config
+from lowg_snn_controller.policy import ARCHITECTURES, DEFAULT_ARCHITECTURE
 
-Arch = Literal['snn', 'rnn', 'mlp']
-Algo = Literal['ga', 'nes', 'de', 'cmaes']
-ARCHS = get_args(Arch)
-ALGOS = get_args(Algo)
+__all__ = ['ConfigError', 'load_run_config', 'RunConfig']
 
-__all__ = ['ALGOS', 'ARCHS', 'ConfigError', 'load_run_config', 'RunConfig']
+
+def __getattr__(name: str):
+    """``ARCHS`` (the controllers' registry, ``lowg_snn_controller.policy``) and ``ALGOS``
+    (the optimizers' registry, :func:`lowg_evolution.optimizers.names`), at the time of
+    use: no list of names is typed here."""
+    if name == 'ARCHS':
+        return tuple(ARCHITECTURES)
+    if name == 'ALGOS':
+        return optimizers.names()
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+
+
+def _one_of(names) -> str:
+    return 'one of ' + ', '.join(repr(n) for n in names)
 
 
 @dataclass(frozen=True)
 class RunConfig:
     """One evolution run (thesis 4.4, 4.5). Defaults are the thesis protocol."""
 
-    task: str = 'moon'
-    """The task: a rover world (mars, moon, ceres, earth, or a variant) or a benchmark."""
-    arch: Arch = 'snn'
-    """The controller architecture (thesis 4.1)."""
-    algo: Algo = 'de'
-    """The optimizer (thesis 3.1: ga, nes, de; cmaes is not in the thesis)."""
+    task: str = DEFAULT_TASK
+    """The task: a rover world of ``config/worlds.yaml`` (or a variant) or a benchmark."""
+    arch: str = DEFAULT_ARCHITECTURE
+    """The controller architecture (thesis 4.1; ``lowg_snn_controller.policy``'s registry)."""
+    algo: str = optimizers.DEFAULT_OPTIMIZER
+    """The optimizer (thesis 3.1: ga, nes, de; cmaes is not in the thesis; the registry of
+    ``lowg_evolution.optimizers``)."""
     generations: int = 500
     """Generations to run (thesis: 500 on the low-g worlds, 400 on the benchmarks)."""
     population: int = 100
@@ -81,15 +95,21 @@ class RunConfig:
     """Overrides of the rover's physics over the regime's (``SimConfig`` fields, e.g.
     leg_stiffness_nm_per_rad, leg_damping_nms_per_rad, friction)."""
     hyper: dict[str, Any] = field(default_factory=dict)
-    """Optimizer hyperparameters (the fields of the algorithm's ``*Hyper`` dataclass,
-    checked by the optimizer; empty: the thesis' values, 4.3)."""
+    """Overrides of the optimizer's hyperparameters (fields of the algorithm's ``*Hyper``
+    dataclass, e.g. de's F, Cr, couples, base), checked at load; empty: the thesis' values
+    (4.3)."""
     controller: dict[str, Any] = field(default_factory=dict)
     """Overrides of ``controllers.yaml`` (same nested layout), checked at load."""
 
     def __post_init__(self):
         check_types(self)
-        if self.task not in TASKS:
-            raise invalid('task', 'one of ' + ', '.join(TASKS), self.task)
+        tasks = task_names()
+        if self.task not in tasks:
+            raise invalid('task', 'one of ' + ', '.join(tasks), self.task)
+        if self.arch not in ARCHITECTURES:
+            raise invalid('arch', _one_of(ARCHITECTURES), self.arch)
+        if self.algo not in optimizers.names():
+            raise invalid('algo', _one_of(optimizers.names()), self.algo)
         check_at_least(self, 1, 'generations', 'episodes', 'epoch', 'retest_episodes',
                        'final_episodes', 'threads', 'steps')
         check_at_least(self, 2, 'population')
@@ -98,6 +118,16 @@ class RunConfig:
         task_definition.check(self.task_definition(),
                               rover_task=self.task not in BENCHMARK_TASKS)
         effective_config(self.controller, key='controller')
+        try:
+            self.hyper_config()
+        except ConfigError as error:
+            raise ConfigError(f'hyper: {error}') from None
+
+    def hyper_config(self):
+        """The optimizer's hyperparameters, typed: its ``*Hyper`` dataclass with
+        :attr:`hyper` over the defaults (ConfigError, one line, for a bad one)."""
+        return optimizers.build_hyper(optimizers.hyper_class(self.algo), self.algo,
+                                      dict(self.hyper))
 
     def task_definition(self) -> TaskDefinition:
         """The task this run evolves on: its name, fitness regime and overrides."""

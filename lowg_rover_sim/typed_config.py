@@ -23,12 +23,18 @@ It refuses, with one line naming the file, the dotted key and what is expected:
 refuses a key given twice in one mapping) and turns a missing file, a YAML syntax error
 or a duplicate key into one line naming the file and the line.
 
+:func:`field_docs` reads the fields' docstrings (what a command line's ``--help``, a
+parameter table, shows).
+
 This module imports only yaml, dataclasses and typing (and the standard library's
-``math`` and ``types``), so the controller package, which knows no simulator, uses it too.
+``ast``, ``inspect``, ``math`` and ``types``), so the controller package, which knows no
+simulator, uses it too.
 """
 from __future__ import annotations
 
+import ast
 import dataclasses
+import inspect
 import math
 import types
 import typing
@@ -295,6 +301,20 @@ def _section_name(cls: type) -> str:
 
 def _join(key: str, name: Any) -> str:
     return f'{key}.{name}' if key else str(name)
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """Field name -> its docstring (the string literal after the field, whitespace
+    folded to single spaces) of the dataclass ``cls``; '' for a field without one."""
+    docs = {f.name: '' for f in dataclasses.fields(cls)}
+    tree = ast.parse(inspect.cleandoc('\n' + inspect.getsource(cls)))
+    body = tree.body[0].body
+    for node, after in zip(body, body[1:]):
+        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) \
+                and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant) \
+                and isinstance(after.value.value, str) and node.target.id in docs:
+            docs[node.target.id] = ' '.join(after.value.value.split())
+    return docs
 
 
 # -- range checks for __post_init__ ----------------------------------------------------------

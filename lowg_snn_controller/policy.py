@@ -38,6 +38,8 @@ ARCHITECTURES: dict[str, type[Network]] = {
     'rnn': RNNNetwork,
     'mlp': MLPNetwork,
 }
+DEFAULT_ARCHITECTURE = 'snn'
+"""The architecture of a run that names none (the thesis' subject)."""
 DESCRIPTION_FORMAT = 'lowg_snn_controller.policy'
 DESCRIPTION_VERSION = 1
 
@@ -58,7 +60,8 @@ class Policy:
 
     def __init__(self, arch: str, obs_dim: int, act_dim: int, config: dict):
         if arch not in ARCHITECTURES:
-            raise ValueError(f'unknown arch {arch!r} (expected one of: snn, rnn, mlp)')
+            raise ValueError(f'unknown arch {arch!r} (expected one of: '
+                             f'{", ".join(ARCHITECTURES)})')
         for name, value in (('obs_dim', obs_dim), ('act_dim', act_dim)):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 raise ValueError(f'{name}: expected a positive int, got {value!r}')

@@ -7,11 +7,17 @@
 * ``'de'``: Differential Evolution, Algorithm 3 (``de.DE``).
 * ``'cmaes'``: pycma CMA-ES, not in the thesis (``cmaes.CMAES``).
 
+The registry is one table (``_REGISTRY``: name -> (optimizer class, hyperparameter
+dataclass)); a new optimizer is one module (an :class:`Optimizer` subclass and its frozen
+hyperparameter dataclass, each field with its default and docstring) plus one entry
+there, or :func:`register` from outside the package. Every list of optimizer names (the
+run config's ``algo``, ``lowg-evolve --algo``, the studies) reads :func:`names`.
+
 Defaults are the thesis' choices (section 4.3, appendix A). The protocol (ask / tell /
 known_fitness / current / set_current_fitness / best / state_dict) is described in
 ``base``. Every setting is checked here, before any work: a bad one raises
-``OptimizerConfigError`` (a ValueError) with one line saying what is wrong and what is
-expected.
+``OptimizerConfigError`` (the project's ``ConfigError``, a ValueError) with one line
+saying what is wrong and what is expected.
 """
 from __future__ import annotations
 
@@ -40,7 +46,37 @@ _REGISTRY: dict[str, tuple[type[Optimizer], type]] = {
     'cmaes': (CMAES, CMAESHyper),
 }
 
-OPTIMIZERS: tuple[str, ...] = tuple(_REGISTRY)
+DEFAULT_OPTIMIZER = 'de'
+"""The optimizer of a run that names none (thesis 4.4's best on the low-g worlds)."""
+
+
+def names() -> tuple[str, ...]:
+    """The registered optimizers, in registration order."""
+    return tuple(_REGISTRY)
+
+
+def hyper_class(name: str) -> type:
+    """The hyperparameter dataclass of optimizer ``name`` (ConfigError if unknown)."""
+    if not isinstance(name, str) or name not in _REGISTRY:
+        raise OptimizerConfigError(
+            f'unknown optimizer {name!r}; expected one of {", ".join(names())}')
+    return _REGISTRY[name][1]
+
+
+def register(name: str, cls: type[Optimizer], hyper_cls: type) -> None:
+    """Add optimizer ``name``: an :class:`Optimizer` subclass (its ``name`` attribute
+    ``name``) and its frozen hyperparameter dataclass (``check(dim, population)`` method).
+    What an entry of ``_REGISTRY`` does, for optimizers that live outside this package."""
+    if name in _REGISTRY and _REGISTRY[name] != (cls, hyper_cls):
+        raise ValueError(f'optimizer {name!r} is registered already')
+    _REGISTRY[name] = (cls, hyper_cls)
+
+
+def __getattr__(attr: str):
+    """``OPTIMIZERS``: :func:`names` at the time of use."""
+    if attr == 'OPTIMIZERS':
+        return names()
+    raise AttributeError(f'module {__name__!r} has no attribute {attr!r}')
 
 
 def make(name: str, dim: int, population: int, *, seed: int | None,
@@ -54,13 +90,11 @@ def make(name: str, dim: int, population: int, *, seed: int | None,
         optimizer's Generator (``cmaes``: x0 = its mean, default zeros).
     hyper: the fields of the algorithm's hyperparameter dataclass.
     """
-    if not isinstance(name, str) or name not in _REGISTRY:
-        raise OptimizerConfigError(
-            f'unknown optimizer {name!r}; expected one of {", ".join(OPTIMIZERS)}')
+    hyper_cls = hyper_class(name)
     dim = check_int('dim', dim, 1)
     population = check_int('population', population, 2)
     seed = check_seed(seed)
-    cls, hyper_cls = _REGISTRY[name]
+    cls = _REGISTRY[name][0]
     try:
         h = build_hyper(hyper_cls, name, hyper)
     except TypeError as exc:  # e.g. a dataclass field given twice; should not happen
@@ -82,6 +116,7 @@ def from_state_dict(d: dict[str, np.ndarray]) -> Optimizer:
 
 
 __all__ = [
-    'CMAES', 'CMAESHyper', 'DE', 'DEHyper', 'GA', 'GAHyper', 'NES', 'NESHyper',
-    'OPTIMIZERS', 'Optimizer', 'OptimizerConfigError', 'from_state_dict', 'make',
+    'CMAES', 'CMAESHyper', 'DE', 'DEHyper', 'DEFAULT_OPTIMIZER', 'GA', 'GAHyper', 'NES',
+    'NESHyper', 'OPTIMIZERS', 'Optimizer', 'OptimizerConfigError', 'build_hyper',
+    'from_state_dict', 'hyper_class', 'make', 'names', 'register',
 ]

@@ -35,13 +35,14 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from lowg_rover_sim.cli import UserError
+from lowg_rover_sim.typed_config import ConfigError
 
 STATE_FORMAT = 1
 
-
-class OptimizerConfigError(UserError):
-    """An optimizer setting is invalid; the message says what is wrong and what is expected."""
+OptimizerConfigError = ConfigError
+"""An optimizer setting is invalid: the project's one configuration error
+(:class:`lowg_rover_sim.typed_config.ConfigError`, one line saying what is wrong and what
+is expected), under the name this package has always given it."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -112,14 +113,22 @@ def check_initial_population(initial: Any, population: int, dim: int) -> np.ndar
 
 
 def build_hyper(cls: type, name: str, hyper: dict[str, Any]):
-    """Instantiate the hyperparameter dataclass ``cls``, naming unknown keys."""
+    """The hyperparameter dataclass ``cls`` of optimizer ``name`` from ``hyper`` (its
+    fields' overrides), every value checked by the loader's rules
+    (:func:`~lowg_rover_sim.typed_config.check_types`) and the class' ranges; unknown keys
+    named. ConfigError, one line starting with ``name``, otherwise."""
     valid = [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(set(hyper) - set(valid))
     if unknown:
         raise OptimizerConfigError(
             f'unknown hyperparameter(s) for {name!r}: {", ".join(unknown)}; '
             f'valid: {", ".join(valid)}')
-    return cls(**hyper)
+    try:
+        return cls(**hyper)
+    except ConfigError as error:
+        message = str(error)
+        raise ConfigError(message if message.startswith(f'{name}: ')
+                          else f'{name}: {message}') from None
 
 
 # --------------------------------------------------------------------------------------------

@@ -13,6 +13,8 @@ import warnings
 import cma
 import numpy as np
 
+from lowg_rover_sim.typed_config import check_types
+
 from .base import check_real, load_array, Optimizer, OptimizerConfigError
 
 DIAGONAL_ABOVE_DIM = 1000
@@ -32,9 +34,14 @@ class CMAESHyper:
     """
 
     sigma0: float = 0.05
+    """Initial step size, > 0."""
     diagonal: bool | None = None
+    """pycma's ``CMA_diagonal``; null: chosen by the genome's size."""
 
     def __post_init__(self) -> None:
+        if isinstance(self.diagonal, np.bool_):
+            object.__setattr__(self, 'diagonal', bool(self.diagonal))
+        check_types(self)
         object.__setattr__(self, 'sigma0', check_real(
             'cmaes: sigma0', self.sigma0, positive=True))
         if self.diagonal is None:

@@ -5,6 +5,8 @@ import dataclasses
 
 import numpy as np
 
+from lowg_rover_sim.typed_config import check_types
+
 from .base import (
     argbest,
     check_choice,
@@ -31,11 +33,16 @@ class DEHyper:
     '''
 
     F: float = 0.1
+    """Scaling factor of the differential mutation, > 0."""
     Cr: float = 0.9
+    """Crossover probability in [0, 1]: the share of genes taken from the mutant."""
     couples: int = 5
+    """Parent pairs whose differences are summed, >= 1."""
     base: str = 'best'
+    """The mutant's base: 'best' or 'random'."""
 
     def __post_init__(self) -> None:
+        check_types(self)
         object.__setattr__(self, 'F', check_real('de: F', self.F, positive=True))
         object.__setattr__(self, 'Cr', check_real('de: Cr', self.Cr, low=0.0, high=1.0))
         object.__setattr__(self, 'couples', check_int('de: couples', self.couples, 1))

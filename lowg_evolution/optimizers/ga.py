@@ -5,6 +5,8 @@ import dataclasses
 
 import numpy as np
 
+from lowg_rover_sim.typed_config import check_types
+
 from .base import (
     check_choice,
     check_int,
@@ -40,11 +42,16 @@ class GAHyper:
     """
 
     sigma: float = 0.05
+    """Mutation scale: the std of the Gaussian noise added to a parent, > 0."""
     elites: int = 1
+    """Individuals passed on unchanged, with their fitness, >= 0 and < population."""
     selection: str = 'fitness'
+    """How parents are sampled: 'fitness', 'rank' or 'uniform'."""
     selection_smoothing: float = 0.1
+    """Uniform share mixed into the fitness-proportional weights, in [0, 1]."""
 
     def __post_init__(self) -> None:
+        check_types(self)
         object.__setattr__(self, 'sigma', check_real('ga: sigma', self.sigma, positive=True))
         object.__setattr__(self, 'elites', check_int('ga: elites', self.elites, 0))
         check_choice('ga: selection', self.selection, SELECTIONS)

@@ -8,6 +8,8 @@ import dataclasses
 
 import numpy as np
 
+from lowg_rover_sim.typed_config import check_types
+
 from .base import (
     argbest,
     check_choice,
@@ -35,10 +37,14 @@ class NESHyper:
     """
 
     sigma: float = 0.05
+    """Mutation scale: the std of the perturbations, > 0."""
     learning_rate: float = 0.01
+    """Gamma of Algorithm 2, > 0."""
     fitness_shaping: str = 'none'
+    """'none' (the raw fitness) or 'centered_ranks'."""
 
     def __post_init__(self) -> None:
+        check_types(self)
         object.__setattr__(self, 'sigma', check_real('nes: sigma', self.sigma, positive=True))
         object.__setattr__(self, 'learning_rate', check_real(
             'nes: learning_rate', self.learning_rate, positive=True))
