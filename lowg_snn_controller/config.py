@@ -24,51 +24,27 @@ this package's choices.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
-import math
+from dataclasses import asdict, dataclass, field, make_dataclass
 from pathlib import Path
 import sys
 from typing import Any, get_args, Literal, Mapping
 
-from lowg_rover_sim.typed_config import (
-    check_types,
-    ConfigError,
-    from_mapping,
-    invalid,
-    load_file,
-)
+from lowg_rover_sim.typed_config import ConfigError, from_mapping, invalid, load_file
+
+from .neuron_registry import neuron_model_classes
+from .neurons import BerlandConfig, IzhikevichConfig, LIFConfig  # their old import path
+from .sections import PI, Range, Section
 
 CONFIG_NAME = 'controllers.yaml'
-PI = math.pi
 Dtype = Literal['float32', 'float64']
 DTYPES = get_args(Dtype)
-Range = tuple[float, float]
-"""A ``[low, high]`` pair of finite numbers, low <= high."""
-
 __all__ = ['BerlandConfig', 'CommonConfig', 'ConfigError', 'ControllerConfig', 'DEFAULTS',
            'DTYPES', 'default_config_path', 'effective_config', 'IzhikevichConfig',
            'LIFConfig', 'load_config', 'MLPConfig', 'NeuronsConfig', 'RNNConfig',
            'SNNConfig', 'to_jsonable', 'validate']
 
 
-class _Section:
-    """Checks shared by every controller section: integers are counts >= 1, numbers are
-    finite, pairs are finite with low <= high."""
-
-    def __post_init__(self):
-        check_types(self)
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, (bool, str)) or value is None:
-                continue
-            if isinstance(value, int) and value < 1:
-                raise invalid(f.name, 'a positive int', value)
-            if isinstance(value, float) and not math.isfinite(value):
-                raise invalid(f.name, 'a finite number', value)
-            if isinstance(value, tuple) and not (
-                    all(math.isfinite(v) for v in value) and value[0] <= value[1]):
-                raise invalid(f.name, 'a [low, high] pair of finite numbers with '
-                              'low <= high', value)
+_Section = Section
 
 
 @dataclass(frozen=True)
@@ -130,123 +106,25 @@ class SNNConfig(_Section):
 
     def __post_init__(self):
         super().__post_init__()
-        from .neurons import NEURON_MODELS  # local import: neurons does not need config
-
-        if self.neuron_model not in NEURON_MODELS:
+        models = neuron_model_classes()
+        if self.neuron_model not in models:
             raise ConfigError(
                 f'neuron_model: unknown model {self.neuron_model!r} (expected one of: '
-                f'{", ".join(sorted(NEURON_MODELS))})')
+                f'{", ".join(sorted(models))})')
 
 
 # Per-neuron evolved parameters: genes are clipped to ``bounds`` when a genome is unpacked;
 # new genomes draw them uniformly from ``init``.
-@dataclass(frozen=True)
-class BerlandRanges(_Section):
-    """A range per evolved parameter of the Berland neuron."""
-
-    a: Range
-    """Membrane decay (m = a m without a spike)."""
-    b: Range
-    """Threshold adaptation rate (t += b m; t relaxes to c at rate b/2)."""
-    c: Range
-    """Resting threshold."""
-
-
-@dataclass(frozen=True)
-class BerlandConfig(_Section):
-    """The thesis' Controller Model (2.3): m = m + I; spike if m >= t; t relaxes to c at
-    rate b/2."""
-
-    initial_threshold: float = 1.0
-    """t at episode start (m starts at 0)."""
-    bounds: BerlandRanges = field(default_factory=lambda: BerlandRanges(
-        a=(0.0, 1.0), b=(0.0, 1.0), c=(0.05, 4.0)))
-    """Genes are clipped to these ranges when a genome is unpacked."""
-    init: BerlandRanges = field(default_factory=lambda: BerlandRanges(
-        a=(0.5, 1.0), b=(0.0, 0.5), c=(0.2, 2.0)))
-    """New genomes draw their genes uniformly from these ranges."""
-
-
-@dataclass(frozen=True)
-class IzhikevichRanges(_Section):
-    """A range per evolved parameter of the Izhikevich neuron."""
-
-    k1: Range
-    """Quadratic term of v' (Izhikevich: 0.04)."""
-    k2: Range
-    """Linear term of v' (Izhikevich: 5)."""
-    k3: Range
-    """Constant term of v' (Izhikevich: 140)."""
-    a: Range
-    """Recovery rate of u."""
-    b: Range
-    """Sensitivity of u to v."""
-    c: Range
-    """v after a spike."""
-    d: Range
-    """u increment after a spike."""
-    threshold: Range
-    """Spike when v exceeds it."""
-
-
-@dataclass(frozen=True)
-class IzhikevichConfig(_Section):
-    """Izhikevich's neuron: v' = k1 v^2 + k2 v + k3 - u + I; u' = a (b v - u)."""
-
-    dt: float = 1.0
-    """One control step, integrated in ``substeps`` Euler steps."""
-    substeps: int = 2
-    """Euler steps per control step."""
-    v_init: float = -65.0
-    """v at episode start."""
-    u_init: float = -13.0
-    """u at episode start."""
-    v_limit: float = 1000.0
-    """v is clipped to +-v_limit after each Euler step."""
-    bounds: IzhikevichRanges = field(default_factory=lambda: IzhikevichRanges(
-        k1=(0.0, 0.1), k2=(0.0, 10.0), k3=(50.0, 200.0), a=(0.001, 0.2), b=(0.0, 0.5),
-        c=(-80.0, -40.0), d=(0.0, 10.0), threshold=(10.0, 50.0)))
-    """Genes are clipped to these ranges when a genome is unpacked."""
-    init: IzhikevichRanges = field(default_factory=lambda: IzhikevichRanges(
-        k1=(0.0395, 0.04), k2=(5.0, 5.05), k3=(139.0, 140.0), a=(0.01, 0.05),
-        b=(0.2, 0.25), c=(-70.0, -50.0), d=(2.0, 8.0), threshold=(28.0, 32.0)))
-    """New genomes draw their genes uniformly from these ranges: near Izhikevich's 0.04, 5,
-    140, since wider spreads can lose the resting state ((k2 - b)^2 < 4 k1 k3) and the
-    neuron then fires without input."""
-
-
-@dataclass(frozen=True)
-class LIFRanges(_Section):
-    """A range per evolved parameter of the leaky integrate-and-fire neuron."""
-
-    leak: Range
-    """Membrane decay per control step."""
-    threshold: Range
-    """Spike (and v = 0) when v reaches it."""
-
-
-@dataclass(frozen=True)
-class LIFConfig(_Section):
-    """Leaky integrate-and-fire: v = leak * v + I; spike and v = 0 if v >= threshold."""
-
-    bounds: LIFRanges = field(default_factory=lambda: LIFRanges(
-        leak=(0.0, 1.0), threshold=(0.05, 4.0)))
-    """Genes are clipped to these ranges when a genome is unpacked."""
-    init: LIFRanges = field(default_factory=lambda: LIFRanges(
-        leak=(0.5, 1.0), threshold=(0.2, 2.0)))
-    """New genomes draw their genes uniformly from these ranges."""
-
-
-@dataclass(frozen=True)
-class NeuronsConfig(_Section):
-    """The neuron models of the SNN (``snn.neuron_model`` picks one)."""
-
-    berland: BerlandConfig = field(default_factory=BerlandConfig)
-    """(thesis) The Controller Model."""
-    izhikevich: IzhikevichConfig = field(default_factory=IzhikevichConfig)
-    """Izhikevich's model."""
-    lif: LIFConfig = field(default_factory=LIFConfig)
-    """Leaky integrate-and-fire."""
+NeuronsConfig = make_dataclass(
+    'NeuronsConfig',
+    [(name, cls.settings, field(default_factory=cls.settings))
+     for name, cls in neuron_model_classes().items()],
+    bases=(Section,), frozen=True)
+NeuronsConfig.__module__ = __name__
+NeuronsConfig.__doc__ = """The neuron models of the SNN (``snn.neuron_model`` picks one): one
+section per entry of the registry (:mod:`.neuron_registry`), each the model's own settings
+dataclass (``settings`` of its class): berland (the thesis' Controller Model), izhikevich,
+lif."""
 
 
 @dataclass(frozen=True)

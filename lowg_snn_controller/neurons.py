@@ -1,7 +1,9 @@
 """Spiking neuron models (thesis section 2.3).
 
 Three models share one interface, :class:`NeuronModel`, selected by name with
-:func:`make_neuron_model` (``snn.neuron_model`` in ``config/controllers.yaml``):
+:func:`make_neuron_model` (``snn.neuron_model`` in ``config/controllers.yaml``) from the
+registry (:mod:`.neuron_registry`; a new model is one file, a :class:`NeuronModel`
+subclass and its settings dataclass, plus one entry there):
 
 * ``berland``    -- the Controller Model of Berland [2], the thesis default (2.3):
   memory ``m`` and adaptive threshold ``t``, only linear operations and a branch.
@@ -18,11 +20,13 @@ initialisation range. Spikes are punctual and binary (thesis 2.3.1, "Spike shape
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
 
 from .layers import spike_linear
+from .sections import Range, Section
 
 State = dict[str, np.ndarray]
 Params = Mapping[str, np.ndarray]
@@ -60,6 +64,104 @@ def berland_step(m, t, current, a, b, c):
     return m, t, spikes
 
 
+# -- the models' settings (``neurons.<name>`` of controllers.yaml) ---------------------
+@dataclass(frozen=True)
+class BerlandRanges(Section):
+    """A range per evolved parameter of the Berland neuron."""
+
+    a: Range
+    """Membrane decay (m = a m without a spike)."""
+    b: Range
+    """Threshold adaptation rate (t += b m; t relaxes to c at rate b/2)."""
+    c: Range
+    """Resting threshold."""
+
+
+@dataclass(frozen=True)
+class BerlandConfig(Section):
+    """The thesis' Controller Model (2.3): m = m + I; spike if m >= t; t relaxes to c at
+    rate b/2."""
+
+    initial_threshold: float = 1.0
+    """t at episode start (m starts at 0)."""
+    bounds: BerlandRanges = field(default_factory=lambda: BerlandRanges(
+        a=(0.0, 1.0), b=(0.0, 1.0), c=(0.05, 4.0)))
+    """Genes are clipped to these ranges when a genome is unpacked."""
+    init: BerlandRanges = field(default_factory=lambda: BerlandRanges(
+        a=(0.5, 1.0), b=(0.0, 0.5), c=(0.2, 2.0)))
+    """New genomes draw their genes uniformly from these ranges."""
+
+
+@dataclass(frozen=True)
+class IzhikevichRanges(Section):
+    """A range per evolved parameter of the Izhikevich neuron."""
+
+    k1: Range
+    """Quadratic term of v' (Izhikevich: 0.04)."""
+    k2: Range
+    """Linear term of v' (Izhikevich: 5)."""
+    k3: Range
+    """Constant term of v' (Izhikevich: 140)."""
+    a: Range
+    """Recovery rate of u."""
+    b: Range
+    """Sensitivity of u to v."""
+    c: Range
+    """v after a spike."""
+    d: Range
+    """u increment after a spike."""
+    threshold: Range
+    """Spike when v exceeds it."""
+
+
+@dataclass(frozen=True)
+class IzhikevichConfig(Section):
+    """Izhikevich's neuron: v' = k1 v^2 + k2 v + k3 - u + I; u' = a (b v - u)."""
+
+    dt: float = 1.0
+    """One control step, integrated in ``substeps`` Euler steps."""
+    substeps: int = 2
+    """Euler steps per control step."""
+    v_init: float = -65.0
+    """v at episode start."""
+    u_init: float = -13.0
+    """u at episode start."""
+    v_limit: float = 1000.0
+    """v is clipped to +-v_limit after each Euler step."""
+    bounds: IzhikevichRanges = field(default_factory=lambda: IzhikevichRanges(
+        k1=(0.0, 0.1), k2=(0.0, 10.0), k3=(50.0, 200.0), a=(0.001, 0.2), b=(0.0, 0.5),
+        c=(-80.0, -40.0), d=(0.0, 10.0), threshold=(10.0, 50.0)))
+    """Genes are clipped to these ranges when a genome is unpacked."""
+    init: IzhikevichRanges = field(default_factory=lambda: IzhikevichRanges(
+        k1=(0.0395, 0.04), k2=(5.0, 5.05), k3=(139.0, 140.0), a=(0.01, 0.05),
+        b=(0.2, 0.25), c=(-70.0, -50.0), d=(2.0, 8.0), threshold=(28.0, 32.0)))
+    """New genomes draw their genes uniformly from these ranges: near Izhikevich's 0.04, 5,
+    140, since wider spreads can lose the resting state ((k2 - b)^2 < 4 k1 k3) and the
+    neuron then fires without input."""
+
+
+@dataclass(frozen=True)
+class LIFRanges(Section):
+    """A range per evolved parameter of the leaky integrate-and-fire neuron."""
+
+    leak: Range
+    """Membrane decay per control step."""
+    threshold: Range
+    """Spike (and v = 0) when v reaches it."""
+
+
+@dataclass(frozen=True)
+class LIFConfig(Section):
+    """Leaky integrate-and-fire: v = leak * v + I; spike and v = 0 if v >= threshold."""
+
+    bounds: LIFRanges = field(default_factory=lambda: LIFRanges(
+        leak=(0.0, 1.0), threshold=(0.05, 4.0)))
+    """Genes are clipped to these ranges when a genome is unpacked."""
+    init: LIFRanges = field(default_factory=lambda: LIFRanges(
+        leak=(0.5, 1.0), threshold=(0.2, 2.0)))
+    """New genomes draw their genes uniformly from these ranges."""
+
+
 class NeuronModel:
     """Common interface of the spiking neuron models.
 
@@ -70,7 +172,9 @@ class NeuronModel:
         param_bounds: name -> (low, high); genes are clipped to it on unpack.
         param_init_ranges: name -> (low, high); uniform initialisation range.
 
-    ``settings`` is the validated ``neurons.<name>`` section of controllers.yaml.
+    ``settings`` (the class attribute) is the model's settings dataclass, the
+    ``neurons.<name>`` section of controllers.yaml (a frozen dataclass on
+    :class:`~.sections.Section`); an instance gets that section validated, as a dict.
 
     """
 
@@ -123,6 +227,7 @@ class BerlandNeuron(NeuronModel):
     """
 
     name = 'berland'
+    settings = BerlandConfig
     param_names = ('a', 'b', 'c')
     state_names = ('m', 't')
 
@@ -149,6 +254,7 @@ class IzhikevichNeuron(NeuronModel):
     """
 
     name = 'izhikevich'
+    settings = IzhikevichConfig
     param_names = ('k1', 'k2', 'k3', 'a', 'b', 'c', 'd', 'threshold')
     state_names = ('v', 'u')
 
@@ -184,6 +290,7 @@ class LeakyIntegrateFireNeuron(NeuronModel):
     '''
 
     name = 'lif'
+    settings = LIFConfig
     param_names = ('leak', 'threshold')
     state_names = ('v',)
 
@@ -196,17 +303,22 @@ class LeakyIntegrateFireNeuron(NeuronModel):
         return {'v': np.where(spikes, 0.0, v)}, spikes
 
 
-NEURON_MODELS: dict[str, type[NeuronModel]] = {
-    cls.name: cls for cls in (BerlandNeuron, IzhikevichNeuron, LeakyIntegrateFireNeuron)
-}
-
-
 def make_neuron_model(name: str, settings: Mapping) -> NeuronModel:
     """Build the neuron model registered as ``name`` with its ``neurons.<name>`` settings."""
+    from .neuron_registry import neuron_model_classes  # the registry imports this module
+
+    models = neuron_model_classes()
     try:
-        cls = NEURON_MODELS[name]
+        cls = models[name]
     except KeyError:
         raise ValueError(
-            f'unknown neuron model {name!r} (expected one of {sorted(NEURON_MODELS)})'
-        ) from None
+            f'unknown neuron model {name!r} (expected one of {sorted(models)})') from None
     return cls(settings)
+
+
+def __getattr__(name: str):
+    """``NEURON_MODELS``: name -> class, the registry's (:mod:`.neuron_registry`)."""
+    if name == 'NEURON_MODELS':
+        from .neuron_registry import neuron_model_classes
+        return neuron_model_classes()
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

@@ -32,8 +32,8 @@ PACKAGES = (SIM, CONTROLLER, EVOLUTION)
 CONTROLLER_MAY_USE = ('spec', 'config', 'typed_config', 'cli', 'node_runner', 'spin',
                       'resources')
 #: the sim core of issue 12: model, tasks, vec env, physics, kernels (and the spec)
-SIM_CORE = ('spec', 'rover_model', 'tasks', 'vec_env', 'gym_env', 'physics',
-            'physics_kernels', 'rover_kernels')
+SIM_CORE = ('spec', 'rover_model', 'task_base', 'rover_task', 'benchmark_tasks', 'tasks',
+            'vec_env', 'gym_env', 'physics', 'physics_kernels', 'rover_kernels')
 CONTROLLER_NODE = f'{CONTROLLER}.controller_node'
 ROS_PACKAGES = ('rclpy', 'rosidl_runtime_py', 'builtin_interfaces', 'std_msgs', 'std_srvs',
                 'sensor_msgs', 'geometry_msgs', 'nav_msgs', 'rosgraph_msgs', 'tf2_msgs',
