@@ -213,7 +213,7 @@ def _is_stopped(pid: int) -> bool:
 def main(argv=None) -> int:
     from lowg_rover_sim.cli import cli_errors
     from lowg_rover_sim.sim_loop import MODES
-    from lowg_rover_sim.spec import ALL_ROVER_TASKS
+    from lowg_rover_sim.spec import DEFAULT_TASK, rover_task_names
 
     @cli_errors
     def _main():
@@ -221,7 +221,7 @@ def main(argv=None) -> int:
             prog='python -m lowg_evolution.graph_supervisor',
             description='Start the sim and controller nodes as supervised processes (the '
             'ROS graph without launch).')
-        parser.add_argument('--task', default='moon', choices=ALL_ROVER_TASKS)
+        parser.add_argument('--task', default=DEFAULT_TASK, choices=rover_task_names())
         parser.add_argument('--genome', required=True, help='genome file (.npz)')
         parser.add_argument('--mode', default='realtime', choices=MODES)
         parser.add_argument('--seed', type=int, default=None)

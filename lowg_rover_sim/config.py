@@ -40,8 +40,8 @@ from lowg_rover_sim.typed_config import (
 
 EARTH_GRAVITY_MPS2 = 9.81
 
-__all__ = ['ConfigError', 'DEFAULT_FITNESS', 'EARTH_GRAVITY_MPS2', 'FitnessRegime',
-           'load_fitness_regimes', 'load_sim_config', 'load_worlds', 'read_yaml',
+__all__ = ['ConfigError', 'DEFAULT_EPISODE_STEPS', 'DEFAULT_FITNESS', 'EARTH_GRAVITY_MPS2',
+           'FitnessRegime', 'load_fitness_regimes', 'load_sim_config', 'load_worlds', 'read_yaml',
            'RewardConfig', 'SimConfig', 'variant_names', 'VariantSpec', 'WORLDS_ENV',
            'world_names', 'WorldConfig', 'worlds_path', 'WorldSpec', 'WorldsFile']
 
@@ -49,6 +49,9 @@ WORLDS_ENV = 'LOWG_WORLDS'
 """The environment variable that names another worlds file than ``config/worlds.yaml``
 (a world added for an experiment, the extension test's): every command, and every worker
 process it starts, then reads the worlds from there."""
+
+DEFAULT_EPISODE_STEPS = 1000
+"""Control steps of an episode (thesis 4.5: 1000; Gymnasium's v5 benchmarks' too)."""
 
 DEFAULT_FITNESS = 'default'
 """The fitness regime of a run that names none (``make evolve``'s, and every run made
@@ -63,7 +66,7 @@ class SimConfig:
     """MuJoCo physics timestep (s)."""
     frame_skip: int = 2
     """Physics steps per control step (control dt = timestep_s * frame_skip)."""
-    episode_steps: int = 1000
+    episode_steps: int = DEFAULT_EPISODE_STEPS
     """Control steps of an episode (thesis 4.5: 1000)."""
     reset_noise_scale: float = 0.05
     """Initial qpos/qvel noise, uniform in [-scale, scale], in [0, 1); 0: deterministic."""

@@ -6,7 +6,7 @@ bit-identical to the same episode inside any batch.
 import gymnasium as gym
 import numpy as np
 
-from lowg_rover_sim.spec import rover_task_names
+from lowg_rover_sim.spec import DEFAULT_TASK, rover_task_names
 from lowg_rover_sim.vec_env import make_vec
 
 
@@ -20,7 +20,7 @@ class RoverEnv(gym.Env):
 
     metadata = {'render_modes': []}
 
-    def __init__(self, task: str = 'moon', reset_noise_scale: float | None = None,
+    def __init__(self, task: str = DEFAULT_TASK, reset_noise_scale: float | None = None,
                  sim_config=None):
         self._vec = make_vec(task, 1, num_threads=1, autoreset=False,
                              reset_noise_scale=reset_noise_scale, sim_config=sim_config)

@@ -13,6 +13,8 @@ import functools
 import mujoco
 import numpy as np
 
+from lowg_rover_sim.config import DEFAULT_EPISODE_STEPS
+
 
 @dataclass
 class StepBuffers:
@@ -70,7 +72,7 @@ class Task:
     name: str
     model: mujoco.MjModel
     frame_skip: int
-    max_episode_steps: int = 1000
+    max_episode_steps: int = DEFAULT_EPISODE_STEPS
     main_body: int = 1
     needs_cfrc_ext: bool = False
     reward_terms: tuple[str, ...] = ()

@@ -37,10 +37,12 @@ import subprocess
 import numpy as np
 import yaml
 
+from lowg_evolution import optimizers
 from lowg_evolution import provenance as provenance_info
 from lowg_evolution.run_files import atomic_write_text, write_json
 from lowg_evolution.study import behaviour, figures, records, stats
 from lowg_evolution.study.runner import spec_from_manifest
+from lowg_snn_controller.policy import ARCHITECTURES
 
 RESULT_COLUMNS = ('run', 'task', 'arch', 'algo', 'seed', 'grid', 'state', 'generations',
                   'final_episodes', 'median', 'mean', 'std', 'failures', 'best_fitness',
@@ -117,7 +119,7 @@ def _key(labels: dict, fields) -> str:
     return '-'.join(str(labels.get(f)) for f in fields)
 
 
-ACRONYMS = ('snn', 'rnn', 'mlp', 'ga', 'nes', 'de', 'cmaes')
+ACRONYMS = tuple(ARCHITECTURES) + optimizers.names()
 
 
 def _upper(text: str) -> str:

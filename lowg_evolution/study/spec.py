@@ -42,7 +42,7 @@ from lowg_evolution.optimizers import _REGISTRY as OPTIMIZER_REGISTRY
 from lowg_evolution.optimizers.base import build_hyper
 from lowg_evolution.run_config import ALGOS, ARCHS, RunConfig
 from lowg_rover_sim.cli import UserError
-from lowg_rover_sim.config import ConfigError, read_yaml
+from lowg_rover_sim.config import ConfigError, DEFAULT_EPISODE_STEPS, read_yaml
 from lowg_rover_sim.tasks import TASKS
 
 AXES = ('tasks', 'archs', 'algos', 'seeds')
@@ -110,7 +110,7 @@ class RunSpec:
         retests = (generations // c['epoch']) * population * c['retest_episodes'] \
             if self.algo in ('ga', 'de') else 0
         episodes = generations * per_generation + retests + (c['final_episodes'] if final else 0)
-        return int(episodes * (c['steps'] or 1000))
+        return int(episodes * (c['steps'] or DEFAULT_EPISODE_STEPS))
 
 
 def _one_line(text) -> str:

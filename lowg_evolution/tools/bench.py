@@ -49,8 +49,10 @@ import numpy as np
 from lowg_evolution.tools.physics_timing import PhysicsTimer
 from lowg_rover_sim.cli import cli_errors, ros_args_stripped, UserError
 from lowg_rover_sim.open_loop import open_loop_controls
-from lowg_rover_sim.tasks import TASKS
+from lowg_rover_sim.spec import DEFAULT_TASK
+from lowg_rover_sim.tasks import BENCHMARK_TASKS, TASKS
 from lowg_rover_sim.vec_env import make_vec
+from lowg_snn_controller.policy import ARCHITECTURES
 
 
 @dataclass
@@ -136,7 +138,7 @@ def controller_figures(arch: str, multi, single, args, open_loop_step_s: float) 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='lowg-bench', description=__doc__.split('\n\n')[0])
-    parser.add_argument('--task', default='moon', choices=TASKS)
+    parser.add_argument('--task', default=DEFAULT_TASK, choices=TASKS)
     parser.add_argument('--envs', type=int, default=1500,
                         help='batch size (default 1500 = 100 individuals x 15 episodes)')
     parser.add_argument('--threads', type=int, default=2, help='physics threads (default 2)')
@@ -144,7 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--rounds', type=int, default=3,
                         help='measurement rounds (default 3); the median round is reported')
-    parser.add_argument('--controller', choices=('snn', 'rnn', 'mlp'), default=None,
+    parser.add_argument('--controller', choices=tuple(ARCHITECTURES), default=None,
                         help='also time the policy step of this architecture driving the batch')
     parser.add_argument('--controller-dtype', choices=('float32', 'float64'), default=None,
                         help="the controller's arithmetic (default: controllers.yaml's)")
@@ -206,7 +208,7 @@ def main(argv=None) -> int:
     multi.close()
     single.close()
     if not args.no_compare:
-        other = 'ant' if args.task != 'ant' else 'moon'
+        other = BENCHMARK_TASKS[-1] if args.task != BENCHMARK_TASKS[-1] else DEFAULT_TASK
         o_multi, o_single, o_controls = make_envs(other, 64, 1, 40, args.seed)
         o_mj = bench_round(o_multi, o_single, o_controls, args.seed).single_mj_steps_per_s
         o_multi.close()

@@ -24,15 +24,27 @@ import numpy as np
 from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
 from lowg_evolution.evolve_cli import key_values
 from lowg_rover_sim.cli import cli_errors, UserError
-from lowg_rover_sim.config import load_fitness_regimes
+from lowg_rover_sim.config import (
+    EARTH_GRAVITY_MPS2,
+    load_fitness_regimes,
+    load_worlds,
+    world_names,
+)
 from lowg_rover_sim.gait import summarise
 from lowg_rover_sim.spec import rover_task_names
 from lowg_rover_sim.task_definition import check, TaskDefinition
 from lowg_rover_sim.tasks import make_task
 from lowg_rover_sim.vec_env import make_vec
 from lowg_snn_controller import make_policy
+from lowg_snn_controller.policy import ARCHITECTURES
 
-ARCHS = ('snn', 'rnn', 'mlp')
+ARCHS = tuple(ARCHITECTURES)
+
+
+def low_gravity_worlds() -> list[str]:
+    """The worlds of ``config/worlds.yaml`` with less gravity than Earth's (thesis 4.5)."""
+    worlds = load_worlds()
+    return [name for name in world_names() if worlds[name].gravity_mps2 < EARTH_GRAVITY_MPS2]
 
 
 def zero_command(definition, seeds: np.ndarray, steps: int | None) -> dict:
@@ -87,7 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='reward override over the regime; repeatable')
     p.add_argument('--rover', metavar='KEY=VALUE', action='append', default=[],
                    help='rover physics override over the regime; repeatable')
-    p.add_argument('--tasks', nargs='+', default=['mars', 'moon', 'ceres'],
+    p.add_argument('--tasks', nargs='+', default=low_gravity_worlds(),
                    choices=rover_task_names())
     p.add_argument('--archs', nargs='+', default=list(ARCHS), choices=ARCHS)
     p.add_argument('--genomes', type=int, default=24, help='random genomes per architecture')

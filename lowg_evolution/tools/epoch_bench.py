@@ -32,10 +32,13 @@ import numpy as np
 
 from lowg_evolution.evaluation import BatchEvaluator
 from lowg_evolution.evolution import Evolution
+from lowg_evolution.optimizers import DEFAULT_OPTIMIZER
 from lowg_evolution.run_config import load_run_config
 from lowg_evolution.tools.bench import bench_round, make_envs
 from lowg_evolution.tools.physics_timing import TimedMakeVec
 from lowg_rover_sim.resources import resource_path
+from lowg_rover_sim.spec import DEFAULT_TASK
+from lowg_snn_controller.policy import DEFAULT_ARCHITECTURE
 
 
 class FirstCallEvaluator(BatchEvaluator):
@@ -78,9 +81,9 @@ def same_episode_physics_limit(config, policy, genomes, seeds, threads: int) -> 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog='epoch_bench', description=__doc__.split('\n\n')[0])
     p.add_argument('--generations', type=int, default=3)
-    p.add_argument('--algo', default='de')
-    p.add_argument('--arch', default='snn')
-    p.add_argument('--task', default='moon')
+    p.add_argument('--algo', default=DEFAULT_OPTIMIZER)
+    p.add_argument('--arch', default=DEFAULT_ARCHITECTURE)
+    p.add_argument('--task', default=DEFAULT_TASK)
     p.add_argument('--threads', type=int, default=2)
     args = p.parse_args(argv)
     config = load_run_config(resource_path('config', 'evolve_thesis.yaml'), task=args.task,

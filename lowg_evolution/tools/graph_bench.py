@@ -14,9 +14,13 @@ import time
 import numpy as np
 
 from lowg_evolution.graph_evaluator import GraphEvaluator
+from lowg_rover_sim.config import DEFAULT_EPISODE_STEPS
+from lowg_rover_sim.spec import DEFAULT_TASK
+from lowg_snn_controller.policy import DEFAULT_ARCHITECTURE
 
 
-def bench(task: str = 'moon', arch: str = 'snn', steps: int = 1000, episodes: int = 3,
+def bench(task: str = DEFAULT_TASK, arch: str = DEFAULT_ARCHITECTURE,
+          steps: int = DEFAULT_EPISODE_STEPS, episodes: int = 3,
           seed: int = 0, graphs: int = 1) -> dict:
     """Lockstep throughput through the graph (separate processes): control steps per
     second of all ``graphs`` pairs together, each running ``episodes`` episodes."""
@@ -42,9 +46,9 @@ def main(argv=None) -> int:
     @cli_errors
     def _main():
         parser = argparse.ArgumentParser(prog='python -m lowg_evolution.tools.graph_bench')
-        parser.add_argument('--task', default='moon')
-        parser.add_argument('--arch', default='snn')
-        parser.add_argument('--steps', type=int, default=1000)
+        parser.add_argument('--task', default=DEFAULT_TASK)
+        parser.add_argument('--arch', default=DEFAULT_ARCHITECTURE)
+        parser.add_argument('--steps', type=int, default=DEFAULT_EPISODE_STEPS)
         parser.add_argument('--episodes', type=int, default=3, help='episodes per graph')
         parser.add_argument('--graphs', type=int, default=1,
                             help='sim + controller pairs side by side (default 1)')

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from lowg_snn_controller.policy import make_policy, RowController
+from lowg_snn_controller.policy import ARCHITECTURES, make_policy, RowController
 
 
 class PolicyStepTimer:
@@ -98,7 +98,7 @@ def closed_loop_round(multi, single, policy, steps: int, seed: int = 0,
 
 
 def main():  # pragma: no cover - manual use: python -m lowg_evolution.tools.policy_timing
-    for arch in ('snn', 'rnn', 'mlp'):
+    for arch in ARCHITECTURES:
         policy = make_policy(arch, 35, 13)
         seconds = time_policy_step(policy, 100, 15)
         print(f'{arch}: genome {policy.genome_size}, step P=100 E=15: {seconds * 1e3:.3f} ms')

@@ -25,15 +25,17 @@ import numpy as np
 from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
 from lowg_evolution.ray_evaluation import RayEvaluator, RaySession, set_loopback_environment
 from lowg_rover_sim.cli import cli_errors, UserError
+from lowg_rover_sim.spec import DEFAULT_TASK
 from lowg_rover_sim.tasks import make_task, TASKS
 from lowg_snn_controller import make_policy
+from lowg_snn_controller.policy import ARCHITECTURES, DEFAULT_ARCHITECTURE
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='python -m lowg_evolution.tools.ray_bench',
                                 description=__doc__.split('\n\n')[0])
-    p.add_argument('--task', choices=TASKS, default='moon')
-    p.add_argument('--arch', default='snn', choices=('snn', 'rnn', 'mlp'))
+    p.add_argument('--task', choices=TASKS, default=DEFAULT_TASK)
+    p.add_argument('--arch', default=DEFAULT_ARCHITECTURE, choices=tuple(ARCHITECTURES))
     p.add_argument('--population', type=int, default=100)
     p.add_argument('--episodes', type=int, default=15)
     p.add_argument('--steps', type=int, help="episode length cap (default: the task's)")

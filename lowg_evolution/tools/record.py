@@ -27,6 +27,7 @@ import numpy as np
 
 from lowg_rover_sim.bag import check_replaceable, STORAGES, write_gait_bag
 from lowg_rover_sim.cli import cli_errors, ros_args_stripped, UserError
+from lowg_rover_sim.config import DEFAULT_EPISODE_STEPS
 from lowg_rover_sim.resources import resource_path
 from lowg_rover_sim.tasks import ROVER_TASKS, TASKS, VARIANT_TASKS
 from lowg_rover_sim.telemetry import telemetry_from_env
@@ -143,8 +144,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--genome', required=True, help='genome file (.npz)')
     parser.add_argument('--task', choices=TASKS, default=None,
                         help="task to run (default: the genome's task)")
-    parser.add_argument('--steps', type=int, default=1000,
-                        help='control steps to record at most (default 1000)')
+    parser.add_argument('--steps', type=int, default=DEFAULT_EPISODE_STEPS,
+                        help='control steps to record at most (default %(default)s)')
     parser.add_argument('--seed', type=int, default=0, help='episode seed (default 0)')
     parser.add_argument('--out', required=True, help='bag directory to create')
     parser.add_argument('--storage', choices=tuple(STORAGES), default='mcap',

@@ -44,6 +44,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from lowg_rover_sim.cli import cli_errors, ros_args_stripped, UserError  # noqa: E402
+from lowg_rover_sim.config import DEFAULT_EPISODE_STEPS  # noqa: E402
 from lowg_rover_sim.tasks import TASKS  # noqa: E402
 
 GL_BACKENDS = ('egl', 'osmesa')
@@ -304,8 +305,9 @@ def build_parser() -> argparse.ArgumentParser:
                         'taken every round(rate/fps) steps, played back in real time')
     parser.add_argument('--no-shadows', action='store_true',
                         help='skip shadows (about 2.5x faster with software OpenGL)')
-    parser.add_argument('--steps', type=int, default=1000,
-                        help='with --genome: control steps to run at most (default 1000)')
+    parser.add_argument('--steps', type=int, default=DEFAULT_EPISODE_STEPS,
+                        help='with --genome: control steps to run at most (default '
+                        '%(default)s)')
     parser.add_argument('--seed', type=int, default=0,
                         help='with --genome: episode seed (default 0)')
     return parser

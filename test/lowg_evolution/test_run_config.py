@@ -134,3 +134,37 @@ def test_a_config_built_in_code_is_checked_too():
         RunConfig(steps=True)
     with pytest.raises(ConfigError, match=r'^population: expected int >= 2'):
         RunConfig(population=1)
+
+
+def test_every_run_config_field_has_a_flag_with_its_doc_and_default(capsys):
+    """lowg-evolve's flags are made from RunConfig's fields (run_flags): each one is listed
+    by --help, with its docstring's first words and its default."""
+    import dataclasses
+
+    from lowg_rover_sim.typed_config import field_docs
+
+    with pytest.raises(SystemExit):
+        main(['--help'])
+    text = ' '.join(capsys.readouterr().out.split())
+    docs = field_docs(RunConfig)
+    for f in dataclasses.fields(RunConfig):
+        assert f'--{f.name.replace("_", "-")}' in text, f.name
+        assert ' '.join(docs[f.name].split()[:4]) in text, f.name
+    for flag in ('--retest-episodes', '--final-episodes', '--reset-noise-scale',
+                 '--hyper', '--controller', '--no-early-stop'):
+        assert flag in text
+    assert '(default: 30)' in text and '(default: moon)' in text
+
+
+def test_hyper_and_controller_flags_merge_over_the_preset(tmp_path):
+    from lowg_evolution.evolve_cli import build_parser
+    from lowg_evolution.run_flags import mapping_flags, with_overrides
+
+    args = build_parser().parse_args(['--hyper', 'F=0.5', '--controller',
+                                      'snn.neuron_model=lif'])
+    config = with_overrides(RunConfig(hyper={'Cr': 0.8}), **mapping_flags(args))
+    assert config.hyper == {'Cr': 0.8, 'F': 0.5}
+    assert config.controller == {'snn': {'neuron_model': 'lif'}}
+    assert config.hyper_config().F == 0.5
+    with pytest.raises(ConfigError, match=r'^--hyper: hyper: de: F must be > 0'):
+        with_overrides(config, hyper={'F': -1})
