@@ -13,6 +13,7 @@ import pytest
 import yaml
 
 from lowg_evolution import run_config
+from lowg_evolution.optimizers import cmaes, de, ga, nes
 from lowg_rover_sim import config as sim_config
 from lowg_rover_sim.resources import resource_path
 from lowg_rover_sim.typed_config import (
@@ -23,6 +24,7 @@ from lowg_rover_sim.typed_config import (
     read_yaml,
 )
 from lowg_snn_controller import config as controller_config
+from lowg_snn_controller import neurons
 
 
 @dataclass(frozen=True)
@@ -240,10 +242,23 @@ def test_the_presets_say_what_their_comments_say():
 
 
 def _config_dataclasses():
-    for module in (sim_config, controller_config, run_config):
+    for module in (sim_config, controller_config, run_config, neurons, ga, nes, de, cmaes):
         for _, cls in inspect.getmembers(module, is_dataclass):
-            if cls.__module__ == module.__name__:
+            if cls.__module__ == module.__name__ and cls is not controller_config.NeuronsConfig:
                 yield cls
+
+
+def test_the_neuron_sections_are_the_registered_models_settings():
+    """NeuronsConfig is made from the neuron registry: a section per model, its type the
+    model's settings dataclass (whose fields test_every_config_field_has_a_docstring
+    checks), its default that dataclass' defaults."""
+    from lowg_snn_controller.neuron_registry import neuron_model_classes
+
+    models = neuron_model_classes()
+    sections = {f.name: f.type for f in fields(controller_config.NeuronsConfig)}
+    assert sections == {name: cls.settings for name, cls in models.items()}
+    assert list(sections) == ['berland', 'izhikevich', 'lif']
+    assert all(cls.settings.__doc__ for cls in models.values())
 
 
 @pytest.mark.parametrize('cls', list(_config_dataclasses()), ids=lambda c: c.__name__)
