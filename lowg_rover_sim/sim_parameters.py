@@ -7,15 +7,15 @@ checks the document, ``test/ros/test_node_parameters.py`` the running node). No 
 """
 from lowg_rover_sim.node_parameters import Parameter, ParameterSchema
 from lowg_rover_sim.sim_loop import COMMAND_TIMEOUT_S, LOCKSTEP, MODES
-from lowg_rover_sim.spec import ALL_ROVER_TASKS
+from lowg_rover_sim.spec import DEFAULT_TASK, rover_task_names
 
 NODE_NAME = 'lowg_sim'
 IMU_STAMP_OFFSET_S = 0.003
 """Real time: the IMU's stamp after the joint states' (see :mod:`lowg_rover_sim.sim_node`)."""
 
 SIM_PARAMETERS = ParameterSchema(NODE_NAME, (
-    Parameter('task', str, 'moon', 'rover task (world), fixed at start',
-              read_only=True, choices=ALL_ROVER_TASKS, option='--task'),
+    Parameter('task', str, DEFAULT_TASK, 'rover task (world), fixed at start',
+              read_only=True, choices=rover_task_names(), option='--task'),
     Parameter('mode', str, LOCKSTEP, 'lockstep (each step waits for its command) or '
               'realtime (timer, last command held, watchdog), fixed at start',
               read_only=True, choices=MODES, option='--mode'),

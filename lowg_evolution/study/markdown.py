@@ -10,9 +10,11 @@ import re
 
 import numpy as np
 
+from lowg_evolution import optimizers
 from lowg_evolution.study import stats
+from lowg_snn_controller.policy import ARCHITECTURES
 
-ACRONYMS = ('snn', 'rnn', 'mlp', 'ga', 'nes', 'de', 'cmaes')
+ACRONYMS = tuple(ARCHITECTURES) + optimizers.names()
 
 
 class Page:

@@ -44,6 +44,7 @@ from lowg_evolution.optimizers.base import build_hyper
 from lowg_evolution.run_config import ALGOS, ARCHS, RunConfig
 from lowg_evolution.study.outputs import check_outputs, matches, where_text
 from lowg_evolution.study.schema import AXES, Comparison, StudyFile, Table
+from lowg_rover_sim.config import DEFAULT_EPISODE_STEPS
 from lowg_rover_sim.tasks import TASKS
 from lowg_rover_sim.typed_config import ConfigError, from_mapping, read_yaml
 
@@ -103,7 +104,7 @@ class RunSpec:
         retests = (generations // c['epoch']) * population * c['retest_episodes'] \
             if self.algo in ('ga', 'de') else 0
         episodes = generations * per_generation + retests + (c['final_episodes'] if final else 0)
-        return int(episodes * (c['steps'] or 1000))
+        return int(episodes * (c['steps'] or DEFAULT_EPISODE_STEPS))
 
 
 def _one_line(text) -> str:
