@@ -12,41 +12,26 @@ and leaves the previous version of the file as it was.
 import csv
 import io
 import json
-import os
 from pathlib import Path
-import tempfile
 
 import numpy as np
 import yaml
+
+from lowg_rover_sim.atomic_write import atomic_open
 
 HISTORY_COLUMNS = ('generation', 'best', 'mean', 'median', 'std', 'evaluations', 'env_steps',
                    'wall_s', 'retest_best')
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` so that a crash leaves either the old or the new file."""
+    """Write ``data`` to ``path`` so that a crash leaves either the old or the new file
+    (:func:`lowg_rover_sim.atomic_write.atomic_open`: write, fsync, rename)."""
     path = Path(path)
     try:
-        _write_then_rename(path, data)
+        with atomic_open(path) as stream:
+            stream.write(data)
     except OSError as error:
         raise OSError(error.errno, f'cannot write {path}: {error.strerror or error}') from None
-
-
-def _write_then_rename(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.tmp', dir=path.parent)
-    try:
-        with os.fdopen(fd, 'wb') as stream:
-            stream.write(data)
-            stream.flush()
-            os.fsync(stream.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600; results are for sharing
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def atomic_write_text(path: Path, text: str) -> None:

@@ -29,10 +29,7 @@ takes it as the default ``--task`` and refuses another one; a bag written before
 was recorded needs ``--task``).
 """
 from dataclasses import dataclass
-import os
 from pathlib import Path
-import shutil
-import tempfile
 
 import numpy as np
 from rosbags.highlevel import AnyReader
@@ -48,6 +45,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 import yaml
 
+from lowg_rover_sim.atomic_write import atomic_directory
 from lowg_rover_sim.cli import UserError
 
 TASK_KEY = 'lowg.task'
@@ -161,17 +159,6 @@ def _messages(ts, frame):
             ODOM: odom, TF: tf}, ns
 
 
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-    except OSError:  # not possible everywhere
-        pass
-
-
 BAG_FILE_SUFFIXES = ('.mcap', '.db3')
 """What rosbag2 writes in a bag directory, beside ``metadata.yaml``."""
 
@@ -209,11 +196,11 @@ def write_gait_bag(out_dir, frames, *, storage: str = 'mcap', robot_description:
     """Write ``frames`` (a sequence of Telemetry, one per control step) as a rosbag2 bag.
 
     The bag is built in a temporary directory beside ``out_dir`` and renamed into place
-    at the end, so ``out_dir`` is either absent or a complete bag. An existing
-    ``out_dir`` is refused (BagError) unless ``force``, which replaces it if it is a bag
-    (:func:`check_replaceable`; anything else is refused even then). ``task``: the task
-    the frames were recorded on, kept in metadata.yaml (``custom_data``, ``lowg.task``).
-    Returns the bag's path.
+    at the end (:func:`lowg_rover_sim.atomic_write.atomic_directory`), so ``out_dir`` is
+    either absent or a complete bag. An existing ``out_dir`` is refused (BagError) unless
+    ``force``, which replaces it if it is a bag (:func:`check_replaceable`; anything else
+    is refused even then). ``task``: the task the frames were recorded on, kept in
+    metadata.yaml (``custom_data``, ``lowg.task``). Returns the bag's path.
     """
     out = Path(out_dir)
     if storage not in STORAGES:
@@ -227,9 +214,8 @@ def write_gait_bag(out_dir, frames, *, storage: str = 'mcap', robot_description:
         raise BagError('frame times must be finite and strictly increasing')
     check_replaceable(out, force)
     out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f'.{out.name}.', suffix='.tmp'))
-    try:
-        bag_path = staging / out.name
+    with atomic_directory(out, before_replace=lambda: check_replaceable(out, force)) \
+            as bag_path:  # force: the old bag swapped out only if it still is one
         ts = typestore()
         serialize = ts.serialize_cdr
         with Writer(bag_path, version=BAG_VERSION, storage_plugin=STORAGES[storage]) as writer:
@@ -249,18 +235,6 @@ def write_gait_bag(out_dir, frames, *, storage: str = 'mcap', robot_description:
                 messages, ns = _messages(ts, frame)
                 for topic, message in messages.items():
                     writer.write(connections[topic], ns, serialize(message, TOPICS[topic]))
-        for child in bag_path.iterdir():
-            with open(child, 'rb') as handle:
-                os.fsync(handle.fileno())
-        _fsync_dir(bag_path)
-        if out.exists() or out.is_symlink():  # force: swap the old bag out, the new one
-            check_replaceable(out, force)      # in, then drop the old (still a bag?)
-            trash = staging / '.replaced'
-            os.replace(out, trash)
-        os.replace(bag_path, out)
-        _fsync_dir(out.parent)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
     return out
 
 

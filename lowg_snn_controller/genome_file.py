@@ -9,23 +9,23 @@ Keys (all plain numpy arrays, readable with ``np.load(path, allow_pickle=False)`
 * ``format_version``: 0-d int64, 1;
 * ``extra.<name>``: optional extra arrays (numeric/bool/unicode, no objects).
 
-:func:`save_genome` writes atomically (temporary file in the same directory, fsync,
-``os.replace``), so a reader never sees a half-written file. :func:`load_genome` validates
-every field and raises :class:`GenomeFileError` with a one-line message on any problem.
+:func:`save_genome` writes atomically (:mod:`lowg_rover_sim.atomic_write`: a temporary file
+in the same directory, fsync, ``os.replace``, the directory flushed), so a reader never
+sees a half-written file. :func:`load_genome` validates every field and raises
+:class:`GenomeFileError` with a one-line message on any problem.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 import json
 import math
-import os
 from pathlib import Path
-import tempfile
 from typing import Any, Mapping
 import zipfile
 
 import numpy as np
 
+from lowg_rover_sim.atomic_write import atomic_open
 from lowg_rover_sim.cli import UserError
 
 FORMAT_VERSION = 1
@@ -117,28 +117,8 @@ def save_genome(path, genome, description, task: str, fitness: float,
                                   'numbers, bools or strings')
         arrays[EXTRA_PREFIX + str(name)] = value
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle = tempfile.NamedTemporaryFile(
-        dir=path.parent, prefix=f'.{path.name}.', suffix='.tmp', delete=False)
-    try:
-        with handle:
-            np.savez(handle, **arrays)
-            handle.flush()
-            os.fsync(handle.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(handle.name, 0o666 & ~umask)  # NamedTemporaryFile makes it 0600
-        os.replace(handle.name, path)
-    except BaseException:
-        Path(handle.name).unlink(missing_ok=True)
-        raise
-    try:  # make the rename durable; not possible everywhere
-        directory = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(directory)
-        finally:
-            os.close(directory)
-    except OSError:
-        pass
+    with atomic_open(path, sync_dir=True) as handle:
+        np.savez(handle, **arrays)
     return path
 
 

@@ -30,7 +30,7 @@ SIM, CONTROLLER, EVOLUTION = 'lowg_rover_sim', 'lowg_snn_controller', 'lowg_evol
 PACKAGES = (SIM, CONTROLLER, EVOLUTION)
 #: the modules of lowg_rover_sim that import no mujoco or gymnasium: all a controller may use
 CONTROLLER_MAY_USE = ('spec', 'config', 'typed_config', 'cli', 'node_runner', 'spin',
-                      'resources')
+                      'resources', 'atomic_write', 'process_signals')
 #: the sim core of issue 12: model, tasks, vec env, physics, kernels (and the spec)
 SIM_CORE = ('spec', 'rover_model', 'tasks', 'vec_env', 'gym_env', 'physics',
             'physics_kernels', 'rover_kernels')

@@ -11,15 +11,14 @@ camera and floor as ``lowg-render`` (``MUJOCO_GL``: egl, or osmesa), and written
 PNG (write then rename).
 """
 import argparse
-import os
 from pathlib import Path
 import sys
-import tempfile
 
 import numpy as np
 
 from lowg_evolution.evaluation import episode_seeds
 from lowg_evolution.run_config import load_run_config
+from lowg_rover_sim.atomic_write import AtomicFile
 
 PURPOSE_FINAL = 2
 GAP_PX = 4
@@ -86,22 +85,9 @@ def render_strip(task, states: np.ndarray, out: Path, *, frames: int = 6, width:
     strip = np.concatenate([part for image in images for part in (image, gap)][:-1], axis=1)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f'.{out.name}.', suffix='.png', dir=out.parent)
-    os.close(fd)
-    try:
-        iio.imwrite(tmp, strip)
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with AtomicFile(out, suffix='.png', fsync=False) as staged:
+        iio.imwrite(staged.path, strip)
     return out
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def filmstrip_of_run(run_dir: Path, out: Path, frames: int = 6) -> Path:

@@ -37,12 +37,12 @@ import argparse  # noqa: E402
 from pathlib import Path  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
-import tempfile  # noqa: E402
 import warnings  # noqa: E402
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from lowg_rover_sim.atomic_write import AtomicFile  # noqa: E402
 from lowg_rover_sim.cli import cli_errors, ros_args_stripped, UserError  # noqa: E402
 from lowg_rover_sim.tasks import TASKS  # noqa: E402
 
@@ -122,20 +122,6 @@ def _camera(model, main_body: int):
     return camera
 
 
-def _umask() -> int:
-    """This process's umask (read without changing it where Linux says it)."""
-    try:
-        with open('/proc/self/status', encoding='ascii') as status:
-            for line in status:
-                if line.startswith('Umask:'):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
 def check_video_out(out: Path, force: bool) -> None:
     """Refuse (UserError, one line) an ``out`` that exists, unless ``force`` and it is a
     file (a directory is never replaced)."""
@@ -147,19 +133,17 @@ def check_video_out(out: Path, force: bool) -> None:
 
 
 class _VideoWriter:
-    """Frames to a temporary file beside ``out`` (same extension), renamed on close;
-    without ``force`` an ``out`` that exists by then is left alone (UserError)."""
+    """Frames to a temporary file beside ``out`` (same extension), renamed on close
+    (:class:`~lowg_rover_sim.atomic_write.AtomicFile`, no fsync); without ``force`` an
+    ``out`` that exists by then is left alone (UserError)."""
 
     def __init__(self, out: Path, fps: float, force: bool = False):
         import imageio.v2 as iio
 
-        self.out, self.fps, self.count, self.force = out, fps, 0, force
+        self.out, self.fps, self.count = out, fps, 0
         out.parent.mkdir(parents=True, exist_ok=True)
-        handle = tempfile.NamedTemporaryFile(dir=out.parent, prefix=f'.{out.name}.',
-                                             suffix=out.suffix, delete=False)
-        handle.close()
-        self.tmp = Path(handle.name)
-        os.chmod(self.tmp, 0o666 & ~_umask())  # mkstemp's 0600 is not the user's usual
+        self.staged = AtomicFile(out, suffix=out.suffix, fsync=False, overwrite=force)
+        self.tmp = self.staged.path
         self.gif_frames = []
         self.writer = None
         if out.suffix == '.mp4':
@@ -182,24 +166,11 @@ class _VideoWriter:
 
             iio3.imwrite(self.tmp, np.stack(self.gif_frames), extension='.gif',
                          duration=1000.0 / self.fps, loop=0)
-        if self.force:
-            os.replace(self.tmp, self.out)
-            return self.out
-        try:  # no clobbering: a link fails where the name is taken
-            os.link(self.tmp, self.out)
+        try:
+            return self.staged.commit()
         except FileExistsError:
-            self.tmp.unlink(missing_ok=True)
             raise UserError(f'--out {self.out} appeared while rendering; not overwritten '
                             '(pass --force to overwrite it)') from None
-        except OSError:  # no hard links on this file system: check, then rename
-            if self.out.exists() or self.out.is_symlink():
-                self.tmp.unlink(missing_ok=True)
-                raise UserError(f'--out {self.out} appeared while rendering; not '
-                                'overwritten (pass --force to overwrite it)') from None
-            os.replace(self.tmp, self.out)
-            return self.out
-        self.tmp.unlink(missing_ok=True)
-        return self.out
 
     def abort(self) -> None:
         if self.writer is not None:
@@ -207,7 +178,7 @@ class _VideoWriter:
                 self.writer.close()
             except Exception:  # noqa: BLE001 - already failing; the temp file goes anyway
                 pass
-        self.tmp.unlink(missing_ok=True)
+        self.staged.discard()
 
 
 def render_qpos(task, qpos_frames, out, *, width: int = 640, height: int = 480,
