@@ -14,12 +14,12 @@ import dataclasses
 from pathlib import Path
 import signal
 import sys
-import threading
 
 from lowg_evolution.evolution import Evolution, read_checkpoint, RunDirError, saved_config
 from lowg_evolution.run_config import ALGOS, ARCHS, load_run_config
 from lowg_evolution.run_lock import RunDirLock
 from lowg_rover_sim.cli import cli_errors, ros_args_stripped, UserError
+from lowg_rover_sim.process_signals import handling
 from lowg_rover_sim.tasks import TASKS
 
 
@@ -211,20 +211,14 @@ def _run(args, config) -> int:
     evolution = Evolution(config, args.out, resume=args.resume, force=args.force,
                           evaluator_factory=factory)
     ctrl_c = _CtrlC(evolution)
-    previous = signal.getsignal(signal.SIGINT) \
-        if threading.current_thread() is threading.main_thread() else None
-    if previous is signal.default_int_handler:  # not where SIGINT is ignored or handled
-        signal.signal(signal.SIGINT, ctrl_c)
-    try:
-        result = evolution.run(progress=not args.no_progress,
-                               should_stop=lambda: ctrl_c.requested)
+    try:  # not where SIGINT is ignored or handled otherwise, nor outside the main thread
+        with handling(ctrl_c, (signal.SIGINT,), only_over=(signal.default_int_handler,)):
+            result = evolution.run(progress=not args.no_progress,
+                                   should_stop=lambda: ctrl_c.requested)
     except KeyboardInterrupt:
         print(f'\nstopped; the last finished generation is checkpointed in {args.out}. '
               f'Continue with: lowg-evolve --out {args.out} --resume', file=sys.stderr)
         return 130
-    finally:
-        if previous is signal.default_int_handler:
-            signal.signal(signal.SIGINT, previous)
     if evolution.repaired:
         print(f'repaired from the checkpoint: {", ".join(evolution.repaired)}',
               file=sys.stderr)

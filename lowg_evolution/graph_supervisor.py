@@ -24,6 +24,7 @@ import threading
 import time
 
 from lowg_rover_sim.node_runner import SUPERVISOR_PDEATHSIG_ENV, SUPERVISOR_PID_ENV
+from lowg_rover_sim.process_signals import install, STOP_SIGNALS
 
 
 def private_namespaces(graphs: int, token: str | None = None) -> list[str]:
@@ -239,8 +240,7 @@ def main(argv=None) -> int:
         def on_signal(signum, frame):
             stopping.append(signum)
 
-        signal.signal(signal.SIGINT, on_signal)
-        signal.signal(signal.SIGTERM, on_signal)
+        install(on_signal, STOP_SIGNALS)  # for good: a late signal is a stop too
         graph.start()
         try:
             while not stopping and not graph.exited():

@@ -42,12 +42,18 @@ gymnasium nor rclpy (rclpy is imported when a node runs).
   all, if it is not the parent) and stops the node as a SIGTERM would. A supervisor that
   is already gone when the node starts ends it at once (exit 0, a note on stderr).
 """
-import ctypes
 import faulthandler
 import os
 import signal
 import sys
 import threading
+
+from lowg_rover_sim.process_signals import (
+    die_with_parent,
+    ignore_until_exit,
+    install,
+    STOP_SIGNALS,
+)
 
 #: seconds the node's teardown (destroying the node, shutting rclpy down) may take
 TEARDOWN_GRACE_S = 5.0
@@ -58,12 +64,10 @@ SUPERVISOR_PID_ENV = 'LOWG_SUPERVISOR_PID'
 SUPERVISOR_PDEATHSIG_ENV = 'LOWG_SUPERVISOR_PDEATHSIG'
 #: seconds between two checks of the watcher thread
 SUPERVISOR_POLL_S = 0.5
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 #: SIGINT/SIGTERM seen (set by this module's handler, whichever handler ran first)
 _STOP = threading.Event()
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 def _executor():
@@ -137,7 +141,7 @@ def run_node(node_factory, argv=None) -> int:
         try:
             _teardown(node)
         finally:
-            _ignore_stop_signals_until_exit()
+            ignore_until_exit(STOP_SIGNALS)  # Python's handler sees those caught before
     return 0
 
 
@@ -151,26 +155,13 @@ def _follow_supervisor(pid: int) -> bool:
     """Arrange for this process to stop when process ``pid`` ends; False if it already has."""
     parent = os.getppid() == pid
     if parent and os.environ.get(SUPERVISOR_PDEATHSIG_ENV) == '1':
-        _set_parent_death_signal(signal.SIGTERM)
+        die_with_parent(signal.SIGTERM)
     if not _supervisor_alive(pid, parent):  # it ended before the death signal was set
         return False
     watcher = threading.Thread(target=_watch_supervisor, args=(pid, parent),
                                name='lowg-supervisor-watch', daemon=True)
     watcher.start()
     return True
-
-
-def _set_parent_death_signal(signum: int) -> bool:
-    """Linux: the kernel sends ``signum`` to this process when its parent thread ends."""
-    if not sys.platform.startswith('linux'):
-        return False
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        return libc.prctl(_PR_SET_PDEATHSIG, int(signum), 0, 0, 0) == 0
-    except (OSError, AttributeError):
-        return False
 
 
 def _supervisor_alive(pid: int, parent: bool) -> bool:
@@ -200,8 +191,7 @@ def _watch_supervisor(pid: int, parent: bool) -> None:
 
 def _catch_stop_signals() -> None:
     """This module's handler for SIGINT and SIGTERM (no KeyboardInterrupt, ever)."""
-    for signum in STOP_SIGNALS:
-        signal.signal(signum, _stopping)
+    install(_stopping, STOP_SIGNALS)
 
 
 def _stopping(signum, frame) -> None:
@@ -221,27 +211,6 @@ def _remove_rclpy_signal_handlers() -> None:
     except Exception:  # noqa: BLE001 - not installed (init failed early): nothing to undo
         pass
     _catch_stop_signals()  # whatever rclpy restored, this module's handler holds them
-
-
-def _ignore_stop_signals_until_exit() -> None:
-    """Ignore SIGINT and SIGTERM from now until the process ends.
-
-    At the OS level first (libc's ``signal``), with Python's table still holding
-    :func:`_stopping`: a signal caught before then is handed to it (``pthread_sigmask``
-    runs the pending Python handlers), none after. Then Python's table too, so that the
-    interpreter's finalization leaves the signals ignored (it resets a Python function to
-    the default action, which kills the process) and no race warning is printed."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.signal.restype = ctypes.c_void_p
-        libc.signal.argtypes = (ctypes.c_int, ctypes.c_void_p)
-        for signum in STOP_SIGNALS:
-            libc.signal(int(signum), 1)  # SIG_IGN
-    except (OSError, AttributeError):  # no libc signal(): Python's alone below
-        pass
-    signal.pthread_sigmask(signal.SIG_BLOCK, [])  # runs the handlers of signals caught
-    for signum in STOP_SIGNALS:
-        signal.signal(signum, signal.SIG_IGN)
 
 
 def _teardown(node) -> None:

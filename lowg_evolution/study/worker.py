@@ -16,7 +16,6 @@ With ``lowg-study run --ray``, :func:`run_here` is the body of a run's Ray task:
 this same worker as a child of the Ray worker process (which it then dies with).
 """
 import argparse
-import ctypes
 import fcntl
 import os
 from pathlib import Path
@@ -24,7 +23,8 @@ import signal
 import subprocess
 import sys
 
-PR_SET_PDEATHSIG = 1
+from lowg_rover_sim import process_signals
+
 LOCK_NAME = '.study.lock'
 
 
@@ -51,12 +51,9 @@ class _Tee:
 
 
 def die_with_parent(parent: int) -> None:
-    """Ask the kernel for SIGKILL when the parent ends; exit now if it already has."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    except (OSError, AttributeError):  # not Linux: the run directory lock still protects
-        pass
+    """Ask the kernel for SIGKILL when the parent ends; exit now if it already has (not
+    Linux: the run directory lock still protects)."""
+    process_signals.die_with_parent(signal.SIGKILL)
     if os.getppid() != parent:
         sys.exit(137)
 
