@@ -123,7 +123,7 @@ def check_arguments(args) -> None:
     if args.ray and args.graph:
         raise UserError('--ray and --graph exclude each other')
     if args.ray:
-        from lowg_evolution.ray_evaluation import parse_address
+        from lowg_evolution.ray_cluster import parse_address
         parse_address(args.ray)
     if not 1 <= args.graphs <= 64:
         raise UserError(f'--graphs must be in [1, 64], got {args.graphs}')

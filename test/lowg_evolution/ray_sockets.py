@@ -1,10 +1,10 @@
 """What the Ray tests inspect: the sockets a process has bound (listening TCP, and UDP),
-and whether an address is loopback (``lowg_evolution.ray_evaluation.is_loopback``)."""
+and whether an address is loopback (``lowg_evolution.ray_cluster.is_loopback``)."""
 import socket
 
 import psutil  # Ray's own copy: import this module after ray
 
-from lowg_evolution.ray_evaluation import is_loopback
+from lowg_evolution.ray_cluster import is_loopback
 
 __all__ = ['bound', 'is_loopback', 'outside_loopback']
 

@@ -10,16 +10,9 @@ import numpy as np
 import pytest
 
 from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
-from lowg_evolution.ray_evaluation import (
-    fingerprint_mismatch,
-    LOOPBACK_ENV,
-    plan_slices,
-    project_fingerprint,
-    QUIET_ENV,
-    RayClusterError,
-    RayEvaluator,
-    RaySession,
-)
+from lowg_evolution.ray_cluster import LOOPBACK_ENV, QUIET_ENV, RayClusterError, RaySession
+from lowg_evolution.ray_evaluation import plan_slices, RayEvaluator
+from lowg_evolution.ray_fingerprint import fingerprint_mismatch, project_fingerprint
 from lowg_rover_sim.tasks import make_task
 from lowg_snn_controller import make_policy
 

@@ -9,7 +9,8 @@ import pytest
 
 from lowg_evolution.evaluation import BatchEvaluator
 from lowg_evolution.evolution import Evolution
-from lowg_evolution.ray_evaluation import LOOPBACK_ENV, QUIET_ENV, RayEvaluator, RaySession
+from lowg_evolution.ray_cluster import LOOPBACK_ENV, QUIET_ENV, RaySession
+from lowg_evolution.ray_evaluation import RayEvaluator
 from lowg_evolution.run_config import RunConfig
 
 os.environ.update(QUIET_ENV)  # before Ray is imported anywhere in this process

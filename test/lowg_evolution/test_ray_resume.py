@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from lowg_evolution.evolve_cli import main
-from lowg_evolution.ray_evaluation import LOOPBACK_ENV, QUIET_ENV
+from lowg_evolution.ray_cluster import LOOPBACK_ENV, QUIET_ENV
 
 os.environ.update(QUIET_ENV)
 os.environ.update(LOOPBACK_ENV)

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from lowg_evolution.evolve_cli import main
-from lowg_evolution.ray_evaluation import LOOPBACK_ENV, QUIET_ENV
+from lowg_evolution.ray_cluster import LOOPBACK_ENV, QUIET_ENV
 
 os.environ.update(QUIET_ENV)  # this process' own Ray (none here) would bind loopback
 os.environ.update(LOOPBACK_ENV)
@@ -161,7 +161,8 @@ import socket
 import ray  # before lowg_evolution sets its loopback setting, as a notebook might
 import numpy as np
 import psutil
-from lowg_evolution.ray_evaluation import RayEvaluator, RaySession
+from lowg_evolution.ray_cluster import RaySession
+from lowg_evolution.ray_evaluation import RayEvaluator
 from lowg_rover_sim.tasks import make_task
 from lowg_snn_controller import make_policy
 

@@ -16,7 +16,7 @@ import pytest
 from tiny_study import TINY
 import yaml
 
-from lowg_evolution.ray_evaluation import LOOPBACK_ENV, QUIET_ENV
+from lowg_evolution.ray_cluster import LOOPBACK_ENV, QUIET_ENV
 
 pytest.importorskip('ray')
 
