@@ -21,7 +21,7 @@ import os
 from pathlib import Path
 import time
 
-from lowg_evolution.evolution import _check_usable_dir, RunDirError
+from lowg_evolution.run_dir import check_usable_dir, RunDirError
 
 LOCK_NAME = '.lowg-evolve.lock'
 
@@ -38,7 +38,7 @@ class RunDirLock:
         self.created = []
 
     def __enter__(self):
-        _check_usable_dir(self.out)
+        check_usable_dir(self.out)
         missing = [p for p in (self.out, *self.out.parents) if not p.exists()]
         try:
             self.out.mkdir(parents=True, exist_ok=True)

@@ -141,15 +141,15 @@ def test_sigint_stops_cleanly_with_a_checkpoint(tmp_path):
 
 
 def test_ctrl_c_while_a_generation_is_saved_waits_for_its_checkpoint(tmp_path, monkeypatch):
-    import lowg_evolution.evolution as evolution_module
+    import lowg_evolution.run_dir as run_dir_module
 
-    write_history = evolution_module.write_history
+    write_history = run_dir_module.write_history
 
     def write_then_interrupt(path, rows):  # Ctrl-C between history.csv and checkpoint.npz
         write_history(path, rows)
         signal.raise_signal(signal.SIGINT)
 
-    monkeypatch.setattr(evolution_module, 'write_history', write_then_interrupt)
+    monkeypatch.setattr(run_dir_module, 'write_history', write_then_interrupt)
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         assert run_cli(tmp_path / 'run', '--algo', 'de', '--generations', '5') == 130
