@@ -63,10 +63,10 @@ def test_controller_package_imports_and_runs_without_mujoco_or_gymnasium(tmp_pat
     assert done.returncode == 0, done.stderr
     loaded = set(done.stdout.split())
     # the spec and what it reads its numbers with (the loader's ConfigError is the cli's
-    # UserError); nothing of the sim core
+    # UserError), the genome file's write-then-rename; nothing of the sim core
     assert loaded <= {'lowg_rover_sim.spec', 'lowg_rover_sim.config',
                       'lowg_rover_sim.typed_config', 'lowg_rover_sim.resources',
-                      'lowg_rover_sim.cli'}, loaded
+                      'lowg_rover_sim.cli', 'lowg_rover_sim.atomic_write'}, loaded
 
 
 @pytest.mark.parametrize('task', ALL_ROVER_TASKS)
