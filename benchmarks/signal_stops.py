@@ -44,7 +44,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 from lowg_evolution.graph_supervisor import controller_command, Graph, sim_command  # noqa: E402
-from lowg_rover_sim.node_runner import TEARDOWN_BACKSTOP_S, TEARDOWN_GRACE_S  # noqa: E402
+from lowg_rover_sim.base.node_runner import TEARDOWN_BACKSTOP_S, TEARDOWN_GRACE_S  # noqa: E402
 
 GRAPHS = ('idle', 'lockstep', 'realtime')
 PATTERNS = ('SIGINT', 'SIGTERM', 'SIGTERM+SIGINT', 'SIGINT+SIGTERM', 'SIGINTx3')

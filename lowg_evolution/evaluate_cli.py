@@ -28,7 +28,7 @@ import numpy as np
 from scipy import stats
 
 from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
-from lowg_rover_sim.cli import cli_errors, ros_args_stripped, UserError
+from lowg_rover_sim.base.cli import cli_errors, ros_args_stripped, UserError
 from lowg_rover_sim.gait import summarise
 from lowg_rover_sim.tasks import make_task, RoverTask, TASKS
 from lowg_snn_controller import load_genome

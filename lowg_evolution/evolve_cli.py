@@ -25,8 +25,8 @@ from lowg_evolution.run_flags import (  # key_values: also the old import path's
     with_overrides,
 )
 from lowg_evolution.run_lock import RunDirLock
-from lowg_rover_sim.cli import cli_errors, ros_args_stripped, UserError
-from lowg_rover_sim.process_signals import handling
+from lowg_rover_sim.base.cli import cli_errors, ros_args_stripped, UserError
+from lowg_rover_sim.base.process_signals import handling
 
 __all__ = ['build_parser', 'key_values', 'main', 'with_overrides']
 

@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from lowg_rover_sim.cli import GraphError, GraphTimeoutError
+from lowg_rover_sim.base.cli import GraphError, GraphTimeoutError
 from lowg_rover_sim.sim_parameters import NODE_NAME as SIM
 from lowg_rover_sim.spec import EPISODE_RESULT_TOPIC
 from lowg_snn_controller.controller_parameters import NODE_NAME as CONTROLLER
@@ -48,7 +48,7 @@ class GraphClient:
         from std_msgs.msg import Float64MultiArray
         from std_srvs.srv import Trigger
 
-        from lowg_rover_sim.cli import default_loopback
+        from lowg_rover_sim.base.cli import default_loopback
 
         default_loopback()
         if os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST':

@@ -64,7 +64,7 @@ class GraphEvaluator:
         try:
             import rclpy  # noqa: F401
         except ImportError:
-            from lowg_rover_sim.cli import UserError
+            from lowg_rover_sim.base.cli import UserError
 
             raise UserError('evaluation through the ROS graph needs rclpy: install the .[ros] '
                             'extra or source a ROS 2 Jazzy install') from None
@@ -122,7 +122,7 @@ class GraphEvaluator:
         try:
             self.graph.start()
             if not self.graph.wait_ready(startup_timeout_s):
-                from lowg_rover_sim.cli import GraphError
+                from lowg_rover_sim.base.cli import GraphError
 
                 raise GraphError(f'the graph did not come up:\n{self.graph.describe()}')
             for namespace in namespaces:

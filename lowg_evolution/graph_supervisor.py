@@ -23,8 +23,8 @@ import sys
 import threading
 import time
 
-from lowg_rover_sim.node_runner import SUPERVISOR_PDEATHSIG_ENV, SUPERVISOR_PID_ENV
-from lowg_rover_sim.process_signals import install, STOP_SIGNALS
+from lowg_rover_sim.base.node_runner import SUPERVISOR_PDEATHSIG_ENV, SUPERVISOR_PID_ENV
+from lowg_rover_sim.base.process_signals import install, STOP_SIGNALS
 
 
 def private_namespaces(graphs: int, token: str | None = None) -> list[str]:
@@ -99,7 +99,7 @@ class Graph:
     ``ROS_AUTOMATIC_DISCOVERY_RANGE`` defaulted to ``LOCALHOST``).
 
     The nodes end with this process, however it ends (SIGKILL included): each is told
-    this process's pid (``LOWG_SUPERVISOR_PID``), and :func:`lowg_rover_sim.node_runner.
+    this process's pid (``LOWG_SUPERVISOR_PID``), and :func:`lowg_rover_sim.base.node_runner.
     run_node` stops the node once its supervisor is gone (on Linux through the kernel's
     parent-death signal, asked for when :meth:`start` runs in the main thread).
     """
@@ -212,7 +212,7 @@ def _is_stopped(pid: int) -> bool:
 
 
 def main(argv=None) -> int:
-    from lowg_rover_sim.cli import cli_errors
+    from lowg_rover_sim.base.cli import cli_errors
     from lowg_rover_sim.sim_loop import MODES
     from lowg_rover_sim.spec import DEFAULT_TASK, rover_task_names
 

@@ -22,7 +22,7 @@ from pathlib import Path
 import socket
 
 from lowg_evolution.ray_fingerprint import fingerprint_mismatch, make_probe, project_fingerprint
-from lowg_rover_sim.cli import UserError
+from lowg_rover_sim.base.cli import UserError
 
 #: Environment a Ray driver here always runs with; LOOPBACK_ENV too for a loopback cluster.
 QUIET_ENV = {'RAY_USAGE_STATS_ENABLED': '0'}

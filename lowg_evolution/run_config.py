@@ -3,7 +3,7 @@
 :class:`RunConfig` holds every default (the thesis protocol); a run preset
 (``config/evolve_quick.yaml``, ``config/evolve_thesis.yaml``, a run's own ``config.yaml``)
 and the command-line flags override it. :func:`load_run_config` reads them with
-:mod:`lowg_rover_sim.typed_config`: an unknown key (the valid ones listed), a duplicate
+:mod:`lowg_rover_sim.base.typed_config`: an unknown key (the valid ones listed), a duplicate
 key, a value of the wrong type (``early_stop: "false"``, ``steps: true``) or range is
 refused with one line naming the file and the key; ``controller`` is checked against the
 controller settings at load too (``hyper`` by the optimizer, before any work).
@@ -16,11 +16,7 @@ from typing import Any
 
 from lowg_evolution import optimizers
 from lowg_rover_sim import task_definition
-from lowg_rover_sim.config import DEFAULT_FITNESS
-from lowg_rover_sim.spec import DEFAULT_TASK
-from lowg_rover_sim.task_definition import TaskDefinition
-from lowg_rover_sim.tasks import BENCHMARK_TASKS, task_names
-from lowg_rover_sim.typed_config import (
+from lowg_rover_sim.base.typed_config import (
     check_at_least,
     check_in,
     check_types,
@@ -29,6 +25,10 @@ from lowg_rover_sim.typed_config import (
     invalid,
     read_yaml,
 )
+from lowg_rover_sim.config import DEFAULT_FITNESS
+from lowg_rover_sim.spec import DEFAULT_TASK
+from lowg_rover_sim.task_definition import TaskDefinition
+from lowg_rover_sim.tasks import BENCHMARK_TASKS, task_names
 from lowg_snn_controller.config import effective_config
 from lowg_snn_controller.policy import ARCHITECTURES, DEFAULT_ARCHITECTURE
 

@@ -42,7 +42,7 @@ from lowg_evolution.run_files import (
     write_population_fitness,
 )
 from lowg_evolution.study.figures import plot_fitness
-from lowg_rover_sim.cli import UserError
+from lowg_rover_sim.base.cli import UserError
 from lowg_snn_controller import load_genome, save_genome
 
 CHECKPOINT_VERSION = 1

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from lowg_rover_sim.atomic_write import atomic_open
+from lowg_rover_sim.base.atomic_write import atomic_open
 
 HISTORY_COLUMNS = ('generation', 'best', 'mean', 'median', 'std', 'evaluations', 'env_steps',
                    'wall_s', 'retest_best')
@@ -25,7 +25,7 @@ HISTORY_COLUMNS = ('generation', 'best', 'mean', 'median', 'std', 'evaluations',
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` so that a crash leaves either the old or the new file
-    (:func:`lowg_rover_sim.atomic_write.atomic_open`: write, fsync, rename)."""
+    (:func:`lowg_rover_sim.base.atomic_write.atomic_open`: write, fsync, rename)."""
     path = Path(path)
     try:
         with atomic_open(path) as stream:

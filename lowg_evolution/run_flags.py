@@ -19,9 +19,9 @@ import typing
 
 from lowg_evolution import optimizers
 from lowg_evolution.run_config import ConfigError, RunConfig
-from lowg_rover_sim.cli import UserError
+from lowg_rover_sim.base.cli import UserError
+from lowg_rover_sim.base.typed_config import field_docs
 from lowg_rover_sim.tasks import task_names
-from lowg_rover_sim.typed_config import field_docs
 from lowg_snn_controller.policy import ARCHITECTURES
 
 EXAMPLES = {'reward': 'survival_reward=0.5', 'rover': 'leg_stiffness_nm_per_rad=0',

@@ -45,8 +45,8 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 import yaml
 
-from lowg_rover_sim.atomic_write import atomic_directory
-from lowg_rover_sim.cli import UserError
+from lowg_rover_sim.base.atomic_write import atomic_directory
+from lowg_rover_sim.base.cli import UserError
 from lowg_rover_sim.spec import (
     BODY_FRAME,
     CLOCK_TOPIC,
@@ -206,7 +206,7 @@ def write_gait_bag(out_dir, frames, *, storage: str = 'mcap', robot_description:
     """Write ``frames`` (a sequence of Telemetry, one per control step) as a rosbag2 bag.
 
     The bag is built in a temporary directory beside ``out_dir`` and renamed into place
-    at the end (:func:`lowg_rover_sim.atomic_write.atomic_directory`), so ``out_dir`` is
+    at the end (:func:`lowg_rover_sim.base.atomic_write.atomic_directory`), so ``out_dir`` is
     either absent or a complete bag. An existing ``out_dir`` is refused (BagError) unless
     ``force``, which replaces it if it is a bag (:func:`check_replaceable`; anything else
     is refused even then). ``task``: the task the frames were recorded on, kept in

@@ -3,7 +3,7 @@
 The dataclasses below hold every default; ``config/rover.yaml`` (overrides of
 :class:`SimConfig`, a plain mapping) and ``config/worlds.yaml`` (the worlds, their
 variants and overrides of :class:`RewardConfig`) hold what differs. Both are read by
-:mod:`lowg_rover_sim.typed_config`: an unknown key, a duplicate key or a value of the wrong
+:mod:`lowg_rover_sim.base.typed_config`: an unknown key, a duplicate key or a value of the wrong
 type or range is refused with one line naming the file and the key.
 
 The worlds are the entries of ``worlds.yaml``'s ``worlds`` and ``variants`` sections, and
@@ -25,8 +25,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-from lowg_rover_sim.resources import resource_path
-from lowg_rover_sim.typed_config import (
+from lowg_rover_sim.base.resources import resource_path
+from lowg_rover_sim.base.typed_config import (
     check_at_least,
     check_in,
     check_positive,

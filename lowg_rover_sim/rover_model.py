@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from lowg_rover_sim.base.resources import resource_path
 from lowg_rover_sim.config import SimConfig
-from lowg_rover_sim.resources import resource_path
 from lowg_rover_sim.spec import (  # noqa: F401 - re-exported: the model's names
     ACTUATED_JOINTS,
     BODY_LINK,

@@ -3,13 +3,13 @@
 Its options are those of :data:`lowg_rover_sim.sim_parameters.SIM_PARAMETERS` that have
 one (``--task``, ``--mode``, ``--seed``, ...): an option given sets its parameter's value
 at start, and ``--ros-args -p name:=value`` overrides it. :func:`main` runs
-:class:`lowg_rover_sim.sim_node.SimNode` with :func:`lowg_rover_sim.node_runner.run_node`
+:class:`lowg_rover_sim.sim_node.SimNode` with :func:`lowg_rover_sim.base.node_runner.run_node`
 (signals, teardown); a refused value is one line and exit status 2.
 """
 import argparse
 import sys
 
-from lowg_rover_sim.cli import cli_errors, ros_args_stripped
+from lowg_rover_sim.base.cli import cli_errors, ros_args_stripped
 from lowg_rover_sim.sim_parameters import SIM_PARAMETERS
 
 
@@ -30,7 +30,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 def main(argv=None) -> int:
     @cli_errors
     def _main():
-        from lowg_rover_sim.node_runner import run_node
+        from lowg_rover_sim.base.node_runner import run_node
         from lowg_rover_sim.sim_node import SimNode
 
         values = SIM_PARAMETERS.overrides(parse_args(argv))

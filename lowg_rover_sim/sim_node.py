@@ -7,7 +7,7 @@ the table in ``docs/ros.md``).
 A thin adapter: the episode logic (lockstep, real time, pause, step, reset, watchdog) is
 :class:`lowg_rover_sim.sim_loop.SimLoop`, which has no ROS in it; this node turns
 messages, service calls and timer ticks into its events and publishes what it returns.
-:func:`lowg_rover_sim.node_runner.run_node` runs it (signals, teardown).
+:func:`lowg_rover_sim.base.node_runner.run_node` runs it (signals, teardown).
 
 Publishes (per control step, reliable, depth 10; stamps are sim time; names relative,
 so that ``--ros-args -r __ns:=/rover_1`` moves them all under ``/rover_1``;
@@ -80,9 +80,9 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import SetBool, Trigger
 
+from lowg_rover_sim.base.resources import resource_path
+from lowg_rover_sim.base.ros_parameters import declare
 from lowg_rover_sim.efforts import clamp_to_limits
-from lowg_rover_sim.resources import resource_path
-from lowg_rover_sim.ros_parameters import declare
 from lowg_rover_sim.sim_loop import Publish, REALTIME, SimLoop
 from lowg_rover_sim.sim_parameters import NODE_NAME, SIM_PARAMETERS
 from lowg_rover_sim.spec import (
@@ -230,7 +230,7 @@ class SimNode(Node):
 
     # -- parameters ----------------------------------------------------------------
     def lockstep_subscriptions(self):
-        """The subscriptions :func:`lowg_rover_sim.spin.spin` serves in its lean lane:
+        """The subscriptions :func:`lowg_rover_sim.base.spin.spin` serves in its lean lane:
         the command topic in lockstep; none in real time (the timer sets the pace)."""
         return (self._command_sub,) if self.mode == 'lockstep' else ()
 

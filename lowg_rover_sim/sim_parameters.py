@@ -5,7 +5,7 @@ descriptions), ``lowg-sim``'s options come from the ``option`` of each, and the 
 ``docs/ros.md`` is :func:`markdown` (``test/lowg_rover_sim/test_node_parameters.py``
 checks the document, ``test/ros/test_node_parameters.py`` the running node). No ROS here.
 """
-from lowg_rover_sim.node_parameters import Parameter, ParameterSchema
+from lowg_rover_sim.base.node_parameters import Parameter, ParameterSchema
 from lowg_rover_sim.sim_loop import COMMAND_TIMEOUT_S, LOCKSTEP, MODES
 from lowg_rover_sim.spec import DEFAULT_TASK, rover_task_names
 

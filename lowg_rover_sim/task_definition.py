@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Mapping
 
+from lowg_rover_sim.base.typed_config import ConfigError, from_mapping, invalid
 from lowg_rover_sim.config import (
     DEFAULT_FITNESS,
     load_fitness_regimes,
@@ -30,7 +31,6 @@ from lowg_rover_sim.config import (
     WorldConfig,
 )
 from lowg_rover_sim.spec import rover_task_names
-from lowg_rover_sim.typed_config import ConfigError, from_mapping, invalid
 
 __all__ = ['describe', 'resolve', 'TaskDefinition']
 

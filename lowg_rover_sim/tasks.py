@@ -18,7 +18,7 @@ that a task or the physics imports comes back here. ``TASKS``, ``ROVER_TASKS`` a
 import importlib
 
 from lowg_rover_sim import config
-from lowg_rover_sim.cli import UserError
+from lowg_rover_sim.base.cli import UserError
 from lowg_rover_sim.config import load_sim_config, load_worlds, SimConfig
 from lowg_rover_sim.rover_task import RoverTask
 from lowg_rover_sim.spec import rover_task_names

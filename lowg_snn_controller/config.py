@@ -4,7 +4,7 @@
 section (``common``, ``mlp``, ``rnn``, ``snn``, ``neurons.<model>``), each field with its
 docstring. ``controllers.yaml`` and the ``config`` overrides given to ``make_policy`` (the
 same nested layout) hold only what differs; they are read by
-:mod:`lowg_rover_sim.typed_config` (a mujoco-free module): an unknown key (the valid ones
+:mod:`lowg_rover_sim.base.typed_config` (a mujoco-free module): an unknown key (the valid ones
 listed), a duplicate key or a value of the wrong type or range raises ``ValueError``
 (:class:`ConfigError`) with one line naming the dotted key, e.g.
 ``snn.spike_train_length: expected int, got str ('ten')``. Every integer
@@ -29,7 +29,7 @@ from pathlib import Path
 import sys
 from typing import Any, get_args, Literal, Mapping
 
-from lowg_rover_sim.typed_config import ConfigError, from_mapping, invalid, load_file
+from lowg_rover_sim.base.typed_config import ConfigError, from_mapping, invalid, load_file
 
 from .neuron_registry import neuron_model_classes
 from .neurons import BerlandConfig, IzhikevichConfig, LIFConfig  # their old import path

@@ -4,13 +4,13 @@ Its one option, ``--genome FILE``, is the ``genome_path`` parameter's
 (:data:`lowg_snn_controller.controller_parameters.CONTROLLER_PARAMETERS`); every other
 parameter is set with ``--ros-args -p name:=value``. :func:`main` runs
 :class:`lowg_snn_controller.controller_node.ControllerNode` with
-:func:`lowg_rover_sim.node_runner.run_node` (signals, teardown); a refused value or a
+:func:`lowg_rover_sim.base.node_runner.run_node` (signals, teardown); a refused value or a
 genome file that cannot be used is one line and exit status 2.
 """
 import argparse
 import sys
 
-from lowg_rover_sim.cli import cli_errors, ros_args_stripped
+from lowg_rover_sim.base.cli import cli_errors, ros_args_stripped
 from lowg_snn_controller.controller_parameters import CONTROLLER_PARAMETERS
 
 
@@ -28,7 +28,7 @@ def parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     @cli_errors
     def _main():
-        from lowg_rover_sim.node_runner import run_node
+        from lowg_rover_sim.base.node_runner import run_node
         from lowg_snn_controller.controller_node import ControllerNode
 
         values = CONTROLLER_PARAMETERS.overrides(parser().parse_args(ros_args_stripped(argv)))

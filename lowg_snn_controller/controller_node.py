@@ -95,7 +95,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
-from lowg_rover_sim.ros_parameters import declare
+from lowg_rover_sim.base.ros_parameters import declare
 from lowg_rover_sim.spec import (
     COMMAND_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -287,7 +287,7 @@ class ControllerNode(LifecycleNode):
 
     def lockstep_subscriptions(self):
         """Exact pairing, configured: the per-step subscriptions, served by
-        :func:`lowg_rover_sim.spin.spin`'s lean lane; else none (real time: the
+        :func:`lowg_rover_sim.base.spin.spin`'s lean lane; else none (real time: the
         control timer sets the pace, the executor serves everything)."""
         if self.pairing != 'exact' or self.loop is None:
             return ()

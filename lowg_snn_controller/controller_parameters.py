@@ -11,7 +11,7 @@ but ``genome_path``. No ROS here.
 """
 from typing import Any, Mapping
 
-from lowg_rover_sim.node_parameters import Parameter, ParameterSchema
+from lowg_rover_sim.base.node_parameters import Parameter, ParameterSchema
 from lowg_snn_controller.input_monitor import AgeLimits, PAIRINGS
 from lowg_snn_controller.safety import SafetyConfig, SETTINGS
 

@@ -9,7 +9,7 @@ Keys (all plain numpy arrays, readable with ``np.load(path, allow_pickle=False)`
 * ``format_version``: 0-d int64, 1;
 * ``extra.<name>``: optional extra arrays (numeric/bool/unicode, no objects).
 
-:func:`save_genome` writes atomically (:mod:`lowg_rover_sim.atomic_write`: a temporary file
+:func:`save_genome` writes atomically (:mod:`lowg_rover_sim.base.atomic_write`: a temporary file
 in the same directory, fsync, ``os.replace``, the directory flushed), so a reader never
 sees a half-written file. :func:`load_genome` validates every field and raises
 :class:`GenomeFileError` with a one-line message on any problem.
@@ -25,8 +25,8 @@ import zipfile
 
 import numpy as np
 
-from lowg_rover_sim.atomic_write import atomic_open
-from lowg_rover_sim.cli import UserError
+from lowg_rover_sim.base.atomic_write import atomic_open
+from lowg_rover_sim.base.cli import UserError
 
 FORMAT_VERSION = 1
 REQUIRED_KEYS = ('genome', 'description', 'task', 'fitness', 'format_version')

@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import fields
 import math
 
-from lowg_rover_sim.typed_config import check_types, invalid
+from lowg_rover_sim.base.typed_config import check_types, invalid
 
 PI = math.pi
 Range = tuple[float, float]

@@ -6,9 +6,9 @@ import pytest
 from lowg_evolution.evolution import RunDirError
 from lowg_evolution.optimizers import OptimizerConfigError
 from lowg_evolution.study.records import StudyError
-from lowg_rover_sim.cli import cli_errors, UserError
+from lowg_rover_sim.base.cli import cli_errors, UserError
+from lowg_rover_sim.base.typed_config import ConfigError
 from lowg_rover_sim.tasks import UnknownTaskError
-from lowg_rover_sim.typed_config import ConfigError
 from lowg_snn_controller.genome_file import GenomeFileError
 
 

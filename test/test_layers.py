@@ -28,10 +28,13 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 SIM, CONTROLLER, EVOLUTION = 'lowg_rover_sim', 'lowg_snn_controller', 'lowg_evolution'
 PACKAGES = (SIM, CONTROLLER, EVOLUTION)
+BASE = f'{SIM}.base'
+#: the base layer (``lowg_rover_sim.base``): the plumbing the sim and the controller stand on
+BASE_MODULES = ('typed_config', 'cli', 'node_runner', 'spin', 'resources', 'node_parameters',
+                'ros_parameters', 'atomic_write', 'process_signals')
 #: the modules of lowg_rover_sim that import no mujoco or gymnasium: all a controller may use
-CONTROLLER_MAY_USE = ('spec', 'config', 'typed_config', 'cli', 'node_runner', 'spin',
-                      'resources', 'node_parameters', 'ros_parameters', 'atomic_write',
-                      'process_signals')
+#: (the rover's spec and its config, and the base)
+CONTROLLER_MAY_USE = ('spec', 'config', 'base', *(f'base.{m}' for m in BASE_MODULES))
 #: the sim core of issue 12: model, tasks, vec env, physics, kernels (and the spec)
 SIM_CORE = ('spec', 'rover_model', 'task_base', 'rover_task', 'benchmark_tasks', 'tasks',
             'vec_env', 'gym_env', 'physics', 'physics_kernels', 'rover_kernels')
@@ -155,7 +158,7 @@ def _crossings(module: str, outside) -> list[str]:
 
 def test_the_layers_are_where_the_test_looks():
     """The lists below name modules that exist (a rename must update this test)."""
-    missing = [f'{SIM}.{m}' for m in SIM_CORE if f'{SIM}.{m}' not in MODULES]
+    missing = [f'{SIM}.{m}' for m in SIM_CORE + CONTROLLER_MAY_USE if f'{SIM}.{m}' not in MODULES]
     missing += [m for m in CONTROLLER_NODE if m not in MODULES]
     assert not missing, f'modules named by test_layers.py do not exist: {missing}'
 
@@ -170,6 +173,19 @@ def test_no_cycle_between_the_packages():
               f'{edges[b, a].where()} imports {edges[b, a].module}'
               for a, b in edges if (b, a) in edges and a < b]
     assert not cycles, 'import cycles between the packages:\n' + '\n'.join(cycles)
+
+
+def test_the_base_is_the_bottom_layer():
+    """lowg_rover_sim.base imports nothing else of the project, and every module of it is
+    named in BASE_MODULES (a new plumbing module goes there, visibly)."""
+    wrong = [f'{imp.where()} imports {imp.module}'
+             for name, imports in IMPORTS.items() if name == BASE or name.startswith(BASE + '.')
+             for imp in imports if _top(imp.module) in PACKAGES
+             and not (imp.module == BASE or imp.module.startswith(BASE + '.'))]
+    assert not wrong, 'the base layer imports the layers above it:\n' + '\n'.join(wrong)
+    unnamed = sorted(set(m for m in MODULES if m.startswith(BASE + '.'))
+                     - {f'{BASE}.{m}' for m in BASE_MODULES})
+    assert not unnamed, f'base modules missing from BASE_MODULES: {unnamed}'
 
 
 def test_the_simulator_imports_no_controller_and_no_evolution():

@@ -35,13 +35,13 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from lowg_rover_sim.typed_config import ConfigError
+from lowg_rover_sim.base.typed_config import ConfigError
 
 STATE_FORMAT = 1
 
 OptimizerConfigError = ConfigError
 """An optimizer setting is invalid: the project's one configuration error
-(:class:`lowg_rover_sim.typed_config.ConfigError`, one line saying what is wrong and what
+(:class:`lowg_rover_sim.base.typed_config.ConfigError`, one line saying what is wrong and what
 is expected), under the name this package has always given it."""
 
 
@@ -115,7 +115,7 @@ def check_initial_population(initial: Any, population: int, dim: int) -> np.ndar
 def build_hyper(cls: type, name: str, hyper: dict[str, Any]):
     """The hyperparameter dataclass ``cls`` of optimizer ``name`` from ``hyper`` (its
     fields' overrides), every value checked by the loader's rules
-    (:func:`~lowg_rover_sim.typed_config.check_types`) and the class' ranges; unknown keys
+    (:func:`~lowg_rover_sim.base.typed_config.check_types`) and the class' ranges; unknown keys
     named. ConfigError, one line starting with ``name``, otherwise."""
     valid = [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(set(hyper) - set(valid))

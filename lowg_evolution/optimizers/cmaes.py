@@ -13,7 +13,7 @@ import warnings
 import cma
 import numpy as np
 
-from lowg_rover_sim.typed_config import check_types
+from lowg_rover_sim.base.typed_config import check_types
 
 from .base import check_real, load_array, Optimizer, OptimizerConfigError
 

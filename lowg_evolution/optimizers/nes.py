@@ -8,7 +8,7 @@ import dataclasses
 
 import numpy as np
 
-from lowg_rover_sim.typed_config import check_types
+from lowg_rover_sim.base.typed_config import check_types
 
 from .base import (
     argbest,

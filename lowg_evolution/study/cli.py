@@ -24,7 +24,7 @@ from lowg_evolution.study.progress import format_seconds, study_status
 from lowg_evolution.study.records import read_manifest
 from lowg_evolution.study.runner import run_study
 from lowg_evolution.study.spec import load_study
-from lowg_rover_sim.cli import cli_errors, ros_args_stripped
+from lowg_rover_sim.base.cli import cli_errors, ros_args_stripped
 
 
 def build_parser() -> argparse.ArgumentParser:

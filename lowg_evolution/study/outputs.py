@@ -4,11 +4,11 @@ A table's ``rows``, ``columns`` and ``where`` and a comparison's ``where`` and `
 name only fields a run has (task, arch, algo, seed and the grid's fields); each ``where``
 value is held by some run of some preset and some run matches all of it; a comparison's
 ``order`` lists values of its ``by`` that the study runs. A mistake is a
-:class:`~lowg_rover_sim.typed_config.ConfigError` of one line, before any run starts.
+:class:`~lowg_rover_sim.base.typed_config.ConfigError` of one line, before any run starts.
 """
 from lowg_evolution.run_config import ALGOS, ARCHS
+from lowg_rover_sim.base.typed_config import ConfigError
 from lowg_rover_sim.tasks import TASKS
-from lowg_rover_sim.typed_config import ConfigError
 
 
 def check_outputs(study) -> None:

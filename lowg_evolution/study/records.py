@@ -26,7 +26,7 @@ from lowg_evolution.provenance import sessions_of
 from lowg_evolution.run_files import write_json
 from lowg_evolution.study.spec import RunSpec
 from lowg_evolution.study.worker import LOCK_NAME
-from lowg_rover_sim.cli import UserError
+from lowg_rover_sim.base.cli import UserError
 
 MANIFEST = 'study.json'
 FAILURES = 'failures.json'
@@ -39,7 +39,7 @@ def run_dir(out: Path, name: str) -> Path:
 class StudyError(UserError):
     """A study directory or a ``lowg-study`` command that cannot go on (another run working
     in it, another study's directory, a bad ``--jobs``); the message is one line. A study
-    file's mistakes are :class:`~lowg_rover_sim.typed_config.ConfigError`."""
+    file's mistakes are :class:`~lowg_rover_sim.base.typed_config.ConfigError`."""
 
 
 MANIFEST_RUN_KEYS = ('name', 'task', 'arch', 'algo', 'seed', 'point', 'config')

@@ -2,9 +2,9 @@
 
 :class:`StudyFile` is a whole ``config/studies/*.yaml``, :class:`Table` one of its
 ``tables``, :class:`Comparison` one of its ``comparisons``; each is built with
-:func:`lowg_rover_sim.typed_config.from_mapping` (unknown keys, missing keys and wrong
+:func:`lowg_rover_sim.base.typed_config.from_mapping` (unknown keys, missing keys and wrong
 types refused in one line naming the file and the key) and checks its ranges in
-``__post_init__``, raising :class:`~lowg_rover_sim.typed_config.ConfigError`, the one
+``__post_init__``, raising :class:`~lowg_rover_sim.base.typed_config.ConfigError`, the one
 error type of configuration. What depends on the runs the study makes (a table's fields,
 a ``where``'s values, a preset's overrides) is checked by :class:`~lowg_evolution.study.
 spec.Study` and :mod:`lowg_evolution.study.outputs`. The axes (``tasks``, ``archs``,
@@ -14,7 +14,7 @@ replace them, so they are checked after its overrides apply.
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from lowg_rover_sim.typed_config import check_at_least, check_types, ConfigError, invalid
+from lowg_rover_sim.base.typed_config import check_at_least, check_types, ConfigError, invalid
 
 AXES = ('tasks', 'archs', 'algos', 'seeds')
 REQUIRED_PRESETS = ('thesis', 'quick', 'smoke')

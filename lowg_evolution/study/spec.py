@@ -21,9 +21,9 @@ RunConfig`), the algorithm's ``hyper`` and the grid point. A named preset (``the
     comparisons: [...]   # the thesis' claims, tested with Welch's t-test
 
 The file's schema is typed (:mod:`lowg_evolution.study.schema`: :class:`StudyFile`,
-:class:`Table`, :class:`Comparison`, read by :func:`lowg_rover_sim.typed_config.
+:class:`Table`, :class:`Comparison`, read by :func:`lowg_rover_sim.base.typed_config.
 from_mapping`). Everything is checked by :func:`load_study` / :meth:`Study.runs` before any
-run starts; a mistake raises :class:`~lowg_rover_sim.typed_config.ConfigError`, the one
+run starts; a mistake raises :class:`~lowg_rover_sim.base.typed_config.ConfigError`, the one
 error type of configuration, with one line. That includes what the report will show
 (:mod:`lowg_evolution.study.outputs`: the fields and values its tables and comparisons
 name), and that ``hyper`` / ``grid`` name only algorithms the study (a preset's own: that
@@ -44,9 +44,9 @@ from lowg_evolution.optimizers.base import build_hyper
 from lowg_evolution.run_config import ALGOS, ARCHS, RunConfig
 from lowg_evolution.study.outputs import check_outputs, matches, where_text
 from lowg_evolution.study.schema import AXES, Comparison, StudyFile, Table
+from lowg_rover_sim.base.typed_config import ConfigError, from_mapping, read_yaml
 from lowg_rover_sim.config import DEFAULT_EPISODE_STEPS
 from lowg_rover_sim.tasks import TASKS
-from lowg_rover_sim.typed_config import ConfigError, from_mapping, read_yaml
 
 RUN_FIELDS = ('task', 'arch', 'algo', 'seed', 'threads', 'hyper', 'controller')
 PROTOCOL_FIELDS = tuple(f.name for f in fields(RunConfig) if f.name not in RUN_FIELDS)

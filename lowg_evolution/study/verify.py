@@ -30,7 +30,7 @@ from lowg_evolution.run_files import write_config
 from lowg_evolution.study.provenance_section import RUNS_JSON
 from lowg_evolution.study.results import NOT_FROM_THE_RUN, result_row, Run
 from lowg_evolution.study.spec import RunSpec
-from lowg_rover_sim.cli import UserError
+from lowg_rover_sim.base.cli import UserError
 
 
 def load_report(report_dir: Path) -> tuple[dict, dict]:

@@ -23,7 +23,7 @@ import signal
 import subprocess
 import sys
 
-from lowg_rover_sim import process_signals
+from lowg_rover_sim.base import process_signals
 
 LOCK_NAME = '.study.lock'
 

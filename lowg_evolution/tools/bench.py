@@ -47,7 +47,7 @@ import time
 import numpy as np
 
 from lowg_evolution.tools.physics_timing import PhysicsTimer
-from lowg_rover_sim.cli import cli_errors, ros_args_stripped, UserError
+from lowg_rover_sim.base.cli import cli_errors, ros_args_stripped, UserError
 from lowg_rover_sim.open_loop import open_loop_controls
 from lowg_rover_sim.spec import DEFAULT_TASK
 from lowg_rover_sim.tasks import BENCHMARK_TASKS, TASKS

@@ -23,7 +23,7 @@ import numpy as np
 
 from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
 from lowg_evolution.evolve_cli import key_values
-from lowg_rover_sim.cli import cli_errors, UserError
+from lowg_rover_sim.base.cli import cli_errors, UserError
 from lowg_rover_sim.config import (
     EARTH_GRAVITY_MPS2,
     load_fitness_regimes,

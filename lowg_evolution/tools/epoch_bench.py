@@ -36,7 +36,7 @@ from lowg_evolution.optimizers import DEFAULT_OPTIMIZER
 from lowg_evolution.run_config import load_run_config
 from lowg_evolution.tools.bench import bench_round, make_envs
 from lowg_evolution.tools.physics_timing import TimedMakeVec
-from lowg_rover_sim.resources import resource_path
+from lowg_rover_sim.base.resources import resource_path
 from lowg_rover_sim.spec import DEFAULT_TASK
 from lowg_snn_controller.policy import DEFAULT_ARCHITECTURE
 

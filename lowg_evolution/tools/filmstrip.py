@@ -18,7 +18,7 @@ import numpy as np
 
 from lowg_evolution.evaluation import episode_seeds
 from lowg_evolution.run_config import load_run_config
-from lowg_rover_sim.atomic_write import AtomicFile
+from lowg_rover_sim.base.atomic_write import AtomicFile
 
 PURPOSE_FINAL = 2
 GAP_PX = 4

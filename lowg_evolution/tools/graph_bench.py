@@ -41,7 +41,7 @@ def bench(task: str = DEFAULT_TASK, arch: str = DEFAULT_ARCHITECTURE,
 
 
 def main(argv=None) -> int:
-    from lowg_rover_sim.cli import cli_errors, UserError
+    from lowg_rover_sim.base.cli import cli_errors, UserError
 
     @cli_errors
     def _main():

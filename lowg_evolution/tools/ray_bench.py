@@ -25,7 +25,7 @@ import numpy as np
 from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
 from lowg_evolution.ray_cluster import RaySession, set_loopback_environment
 from lowg_evolution.ray_evaluation import RayEvaluator
-from lowg_rover_sim.cli import cli_errors, UserError
+from lowg_rover_sim.base.cli import cli_errors, UserError
 from lowg_rover_sim.spec import DEFAULT_TASK
 from lowg_rover_sim.tasks import make_task, TASKS
 from lowg_snn_controller import make_policy

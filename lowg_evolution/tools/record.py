@@ -26,9 +26,9 @@ import sys
 import numpy as np
 
 from lowg_rover_sim.bag import check_replaceable, STORAGES, write_gait_bag
-from lowg_rover_sim.cli import cli_errors, ros_args_stripped, UserError
+from lowg_rover_sim.base.cli import cli_errors, ros_args_stripped, UserError
+from lowg_rover_sim.base.resources import resource_path
 from lowg_rover_sim.config import DEFAULT_EPISODE_STEPS
-from lowg_rover_sim.resources import resource_path
 from lowg_rover_sim.tasks import ROVER_TASKS, TASKS, VARIANT_TASKS
 from lowg_rover_sim.telemetry import telemetry_from_env
 

@@ -42,8 +42,8 @@ import warnings  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from lowg_rover_sim.atomic_write import AtomicFile  # noqa: E402
-from lowg_rover_sim.cli import cli_errors, ros_args_stripped, UserError  # noqa: E402
+from lowg_rover_sim.base.atomic_write import AtomicFile  # noqa: E402
+from lowg_rover_sim.base.cli import cli_errors, ros_args_stripped, UserError  # noqa: E402
 from lowg_rover_sim.config import DEFAULT_EPISODE_STEPS  # noqa: E402
 from lowg_rover_sim.tasks import TASKS  # noqa: E402
 
@@ -135,7 +135,7 @@ def check_video_out(out: Path, force: bool) -> None:
 
 class _VideoWriter:
     """Frames to a temporary file beside ``out`` (same extension), renamed on close
-    (:class:`~lowg_rover_sim.atomic_write.AtomicFile`, no fsync); without ``force`` an
+    (:class:`~lowg_rover_sim.base.atomic_write.AtomicFile`, no fsync); without ``force`` an
     ``out`` that exists by then is left alone (UserError)."""
 
     def __init__(self, out: Path, fps: float, force: bool = False):

@@ -11,7 +11,7 @@ import pytest
 from lowg_evolution.evolve_cli import main
 from lowg_evolution.run_config import ConfigError, load_run_config, RunConfig
 from lowg_evolution.run_files import write_config
-from lowg_rover_sim.resources import resource_path
+from lowg_rover_sim.base.resources import resource_path
 
 REPO = Path(__file__).resolve().parents[2]
 # a run that would take seconds if a bad value slipped through (the old loader let these
@@ -141,7 +141,7 @@ def test_every_run_config_field_has_a_flag_with_its_doc_and_default(capsys):
     by --help, with its docstring's first words and its default."""
     import dataclasses
 
-    from lowg_rover_sim.typed_config import field_docs
+    from lowg_rover_sim.base.typed_config import field_docs
 
     with pytest.raises(SystemExit):
         main(['--help'])

@@ -19,7 +19,7 @@ import yaml
 from lowg_evolution.study import records, stats
 from lowg_evolution.study.cli import main
 from lowg_evolution.study.spec import load_study
-from lowg_rover_sim.typed_config import ConfigError
+from lowg_rover_sim.base.typed_config import ConfigError
 
 REPO = Path(__file__).resolve().parents[2]
 STUDIES = sorted((REPO / 'config' / 'studies').glob('*.yaml'))

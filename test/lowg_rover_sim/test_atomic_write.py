@@ -1,4 +1,4 @@
-"""Write-then-rename (lowg_rover_sim.atomic_write): the target holds the old or the new
+"""Write-then-rename (lowg_rover_sim.base.atomic_write): the target holds the old or the new
 contents, never a part; a failure leaves no temporary file; the mode is 0666 & ~umask."""
 import errno
 import os
@@ -6,7 +6,7 @@ import stat
 
 import pytest
 
-from lowg_rover_sim.atomic_write import (
+from lowg_rover_sim.base.atomic_write import (
     atomic_directory,
     atomic_open,
     AtomicFile,

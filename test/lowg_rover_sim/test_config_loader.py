@@ -1,4 +1,4 @@
-"""The typed configuration loader (lowg_rover_sim.typed_config) and the sim's config files.
+"""The typed configuration loader (lowg_rover_sim.base.typed_config) and the sim's config files.
 
 Every config section is a frozen dataclass holding the defaults, a docstring per field;
 the files in config/ hold overrides. A mistake in a file is one line naming the file, the
@@ -15,8 +15,8 @@ import yaml
 from lowg_evolution import run_config
 from lowg_evolution.optimizers import cmaes, de, ga, nes
 from lowg_rover_sim import config as sim_config
-from lowg_rover_sim.resources import resource_path
-from lowg_rover_sim.typed_config import (
+from lowg_rover_sim.base.resources import resource_path
+from lowg_rover_sim.base.typed_config import (
     check_types,
     ConfigError,
     from_mapping,

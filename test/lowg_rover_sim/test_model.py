@@ -5,8 +5,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from lowg_rover_sim.base.resources import resource_path
 from lowg_rover_sim.config import ConfigError, load_sim_config, load_worlds
-from lowg_rover_sim.resources import resource_path
 from lowg_rover_sim.rover_model import (
     ACTUATED_JOINTS,
     build_rover_model,

@@ -6,7 +6,7 @@ import re
 
 import pytest
 
-from lowg_rover_sim.node_parameters import Parameter, ParameterSchema
+from lowg_rover_sim.base.node_parameters import Parameter, ParameterSchema
 from lowg_rover_sim.sim_main import parse_args
 from lowg_rover_sim.sim_parameters import SIM_PARAMETERS
 from lowg_snn_controller.controller_main import parser as controller_parser

@@ -1,11 +1,11 @@
-"""The signal helper (lowg_rover_sim.process_signals): a handler for a block, the previous
+"""The signal helper (lowg_rover_sim.base.process_signals): a handler for a block, the previous
 one restored after it; only over the handlers named; nothing outside the main thread."""
 import signal
 import threading
 
 import pytest
 
-from lowg_rover_sim.process_signals import die_with_parent, handling
+from lowg_rover_sim.base.process_signals import die_with_parent, handling
 
 
 def test_handling_installs_for_the_block_and_restores_after_an_error():

@@ -67,9 +67,10 @@ def test_controller_package_imports_and_runs_without_mujoco_or_gymnasium(tmp_pat
     # UserError), the genome file's write-then-rename, the parameter schema and its
     # declaration; nothing of the sim core
     assert loaded <= {'lowg_rover_sim.spec', 'lowg_rover_sim.config',
-                      'lowg_rover_sim.typed_config', 'lowg_rover_sim.resources',
-                      'lowg_rover_sim.cli', 'lowg_rover_sim.node_parameters',
-                      'lowg_rover_sim.ros_parameters', 'lowg_rover_sim.atomic_write'}, loaded
+                      'lowg_rover_sim.base.typed_config', 'lowg_rover_sim.base.resources',
+                      'lowg_rover_sim.base.cli', 'lowg_rover_sim.base.node_parameters',
+                      'lowg_rover_sim.base.ros_parameters', 'lowg_rover_sim.base.atomic_write',
+                      'lowg_rover_sim.base'}, loaded
 
 
 @pytest.mark.parametrize('task', ALL_ROVER_TASKS)

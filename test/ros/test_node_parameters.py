@@ -43,7 +43,7 @@ def _declared(probe, node):
 
 
 def _check(schema, declared, given):
-    from lowg_rover_sim.ros_parameters import descriptor
+    from lowg_rover_sim.base.ros_parameters import descriptor
 
     assert set(declared) - ROS_OWN == set(schema.names()), sorted(declared)
     for parameter in schema:

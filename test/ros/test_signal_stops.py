@@ -21,7 +21,7 @@ pytestmark = pytest.mark.ros
 BUSY_NODE = """
 import sys, time
 from rclpy.node import Node
-from lowg_rover_sim.node_runner import run_node
+from lowg_rover_sim.base.node_runner import run_node
 
 class Busy(Node):
     def __init__(self):
@@ -113,7 +113,7 @@ def test_a_signal_before_the_node_runs_at_all_is_a_clean_stop():
     rclpy.init returns; no node is built, exit 0, no traceback."""
     script = ('import os, signal, sys\n'
               'import rclpy\n'
-              'from lowg_rover_sim import node_runner\n'
+              'from lowg_rover_sim.base import node_runner\n'
               'real_init = rclpy.init\n'
               'def init(*a, **k):\n'
               '    os.kill(os.getpid(), signal.SIGINT)  # arrives during rclpy.init\n'

@@ -8,7 +8,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from lowg_rover_sim.spin import spin
+from lowg_rover_sim.base.spin import spin
 
 
 class _Node(Node):

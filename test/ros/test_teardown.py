@@ -7,12 +7,12 @@ import sys
 import time
 
 from lowg_evolution.graph_supervisor import clean_shared_memory
-from lowg_rover_sim.node_runner import TEARDOWN_BACKSTOP_S, TEARDOWN_GRACE_S
+from lowg_rover_sim.base.node_runner import TEARDOWN_BACKSTOP_S, TEARDOWN_GRACE_S
 
 HANGING_NODE = """
 import sys, time
 from rclpy.node import Node
-from lowg_rover_sim.node_runner import run_node
+from lowg_rover_sim.base.node_runner import run_node
 
 class Hanging(Node):
     def __init__(self):

@@ -42,7 +42,7 @@ from typing import Any, Literal, Mapping, Union
 
 import yaml
 
-from lowg_rover_sim.cli import UserError
+from lowg_rover_sim.base.cli import UserError
 
 _MISSING = dataclasses.MISSING
 

@@ -1,4 +1,4 @@
-"""Declaring a :class:`~lowg_rover_sim.node_parameters.ParameterSchema` on an rclpy node.
+"""Declaring a :class:`~lowg_rover_sim.base.node_parameters.ParameterSchema` on an rclpy node.
 
 :func:`declare` declares every parameter of the schema on the node, in the schema's
 order, each with a ``ParameterDescriptor`` holding its type, description, read-only and
@@ -20,7 +20,7 @@ from rcl_interfaces.msg import (
     ParameterType,
 )
 
-from lowg_rover_sim.node_parameters import Parameter, ParameterSchema
+from lowg_rover_sim.base.node_parameters import Parameter, ParameterSchema
 
 _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
           float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}

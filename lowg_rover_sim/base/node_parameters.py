@@ -6,7 +6,7 @@ name, type, default, description, read-only, an inclusive range (numbers) or the
 values (strings), and the command-line option that sets it, if any. From it come
 
 - the node's ``declare_parameter`` calls, with a ``ParameterDescriptor`` that carries the
-  description, the range and read-only (:func:`lowg_rover_sim.ros_parameters.declare`,
+  description, the range and read-only (:func:`lowg_rover_sim.base.ros_parameters.declare`,
   the only part that needs ROS);
 - the argparse options of the node's command (:meth:`ParameterSchema.add_options`,
   :meth:`ParameterSchema.overrides`): an option given is the parameter's value at start,

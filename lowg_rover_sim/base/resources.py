@@ -6,7 +6,7 @@ From a source checkout (``pip install -e .``) they sit beside the packages; afte
 from pathlib import Path
 import sys
 
-_REPO_ROOT = Path(__file__).resolve().parents[1]
+_REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def resource_path(kind: str, name: str) -> Path:
@@ -15,12 +15,12 @@ def resource_path(kind: str, name: str) -> Path:
     Raises FileNotFoundError naming every place looked at.
     """
     # source checkout; this interpreter's prefix (pip); the install prefix of this module
-    # (colcon: <prefix>/lib/pythonX.Y/site-packages/lowg_rover_sim/resources.py)
+    # (colcon: <prefix>/lib/pythonX.Y/site-packages/lowg_rover_sim/base/resources.py)
     here = Path(__file__).resolve().parents
     candidates = [_REPO_ROOT / kind / name,
                   Path(sys.prefix) / 'share' / 'lowg_rover_sim' / kind / name]
-    if len(here) > 4:
-        candidates.append(here[4] / 'share' / 'lowg_rover_sim' / kind / name)
+    if len(here) > 5:
+        candidates.append(here[5] / 'share' / 'lowg_rover_sim' / kind / name)
     try:  # a ROS install: the ament index knows the share directory.
         from ament_index_python.packages import get_package_share_directory
 

@@ -7,7 +7,7 @@ knows the simulator or a controller: importing this module imports neither mujoc
 gymnasium nor rclpy (rclpy is imported when a node runs).
 
 - Spinning: a node that offers ``lockstep_subscriptions()`` is spun by
-  :func:`lowg_rover_sim.spin.spin` (rclpy's executor plus a lean lane for its per-step
+  :func:`lowg_rover_sim.base.spin.spin` (rclpy's executor plus a lean lane for its per-step
   topics); any other node by rclpy's ``SingleThreadedExecutor``. ``LOWG_EXECUTOR=events``
   selects rclpy's experimental ``EventsExecutor`` for every node instead.
 - Signals: SIGINT and SIGTERM end the spin; once stopping, further ones are absorbed, so
@@ -48,7 +48,7 @@ import signal
 import sys
 import threading
 
-from lowg_rover_sim.process_signals import (
+from lowg_rover_sim.base.process_signals import (
     die_with_parent,
     ignore_until_exit,
     install,
@@ -91,14 +91,14 @@ def run_node(node_factory, argv=None) -> int:
     ``argv``: the process's arguments (default ``sys.argv[1:]``); only the ``--ros-args``
     part reaches rclpy. A ``rclpy`` ParameterException or a ``ValueError`` while building
     the node (a bad ``-p name:=value``, a value the node refuses) becomes a
-    :class:`lowg_rover_sim.cli.UserError`: one line; later errors keep their traceback.
+    :class:`lowg_rover_sim.base.cli.UserError`: one line; later errors keep their traceback.
     """
     import rclpy
     from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
 
-    from lowg_rover_sim.cli import ros_args_only, UserError
-    from lowg_rover_sim.spin import spin
+    from lowg_rover_sim.base.cli import ros_args_only, UserError
+    from lowg_rover_sim.base.spin import spin
 
     supervisor = supervisor_pid()
     if supervisor is not None:
