@@ -11,9 +11,13 @@ listed), a duplicate key or a value of the wrong type or range raises ``ValueErr
 setting is a count >= 1, every number finite, every ``[low, high]`` pair finite with
 low <= high.
 
-The networks read the configuration as a plain nested dict (:func:`validate`,
-:func:`effective_config`, :data:`DEFAULTS`: ``config['snn']['neuron_model']``; pairs are
-tuples), which is also what a genome file's description stores (:func:`to_jsonable`).
+The networks and the policy read a :class:`ControllerConfig` (attribute access:
+``config.snn.spike_train_length``; pairs are tuples), built by :func:`effective_config`
+(controllers.yaml and overrides), :func:`load_config` or :func:`validate`. Plain dicts
+exist only at the boundary: a genome file's description stores :func:`to_dict` of the
+sections its policy uses, and :func:`validate` reads such a dict back over the defaults
+(a key it lacks, e.g. ``snn.input_mapping`` in a file older than that setting, takes its
+default).
 
 Values that come from the thesis (section 4.1 and 2.3.1) are marked (thesis): MLP history
 of 4 observations, hidden sizes proportional to the input (factor 1 here), preprocessor
@@ -38,10 +42,10 @@ from .sections import PI, Range, Section
 CONFIG_NAME = 'controllers.yaml'
 Dtype = Literal['float32', 'float64']
 DTYPES = get_args(Dtype)
-__all__ = ['BerlandConfig', 'CommonConfig', 'ConfigError', 'ControllerConfig', 'DEFAULTS',
-           'DTYPES', 'default_config_path', 'effective_config', 'IzhikevichConfig',
-           'LIFConfig', 'load_config', 'MLPConfig', 'NeuronsConfig', 'RNNConfig',
-           'SNNConfig', 'to_jsonable', 'validate']
+__all__ = ['BerlandConfig', 'CommonConfig', 'ConfigError', 'ControllerConfig', 'DTYPES',
+           'default_config_path', 'effective_config', 'IzhikevichConfig', 'LIFConfig',
+           'load_config', 'MLPConfig', 'NeuronsConfig', 'RNNConfig', 'SNNConfig', 'to_dict',
+           'to_jsonable', 'validate']
 
 
 _Section = Section
@@ -142,9 +146,11 @@ class ControllerConfig(_Section):
     neurons: NeuronsConfig = field(default_factory=NeuronsConfig)
     """The SNN's neuron models."""
 
-
-#: every default, as the nested dict the networks read (pairs are tuples)
-DEFAULTS: dict[str, Any] = asdict(ControllerConfig())
+    @property
+    def neuron_settings(self) -> Section:
+        """The settings of the neuron model ``snn.neuron_model`` picks
+        (``neurons.<snn.neuron_model>``)."""
+        return getattr(self.neurons, self.snn.neuron_model)
 
 
 def default_config_path() -> Path | None:
@@ -166,41 +172,44 @@ def _as_config(config: ControllerConfig | Mapping) -> ControllerConfig:
 
 
 def validate(overrides: Mapping | None, base: ControllerConfig | Mapping | None = None, *,
-             key: str = '') -> dict:
-    """Merge ``overrides`` over ``base`` (default: the defaults), checking every key.
+             key: str = '') -> ControllerConfig:
+    """Merge ``overrides`` (a nested mapping, the layout of ``controllers.yaml``) over
+    ``base`` (default: the dataclass defaults), checking every key.
 
     ``key``: the dotted key of ``overrides`` in its file, for the messages (e.g.
-    ``controller`` in a run preset). Returns a new fully populated config dict; raises
-    ValueError (one line) on bad input.
+    ``controller`` in a run preset). Returns the config; raises ValueError
+    (:class:`ConfigError`, one line) on bad input.
     """
     base = ControllerConfig() if base is None else _as_config(base)
     if overrides is None:
-        return asdict(base)
+        return base
     if not isinstance(overrides, Mapping):
         raise invalid(key or 'controller config', 'a mapping of ControllerConfig settings',
                       overrides)
-    return asdict(from_mapping(ControllerConfig, overrides, base=base, key=key))
+    return from_mapping(ControllerConfig, overrides, base=base, key=key)
 
 
-def _file_config(path: str | Path | None = None) -> ControllerConfig:
+def load_config(path: str | Path | None = None) -> ControllerConfig:
+    """``controllers.yaml`` (``path`` or :func:`default_config_path`) over the defaults.
+
+    A missing default file means the defaults. Raises ValueError (one line) if the file is
+    not valid YAML or fails validation.
+    """
     path = default_config_path() if path is None else Path(path)
     if path is None:
         return ControllerConfig()
     return load_file(ControllerConfig, path)
 
 
-def load_config(path: str | Path | None = None) -> dict:
-    """``controllers.yaml`` (``path`` or :func:`default_config_path`) over the defaults.
-
-    A missing default file means the defaults. Raises ValueError (one line) if the file is
-    not valid YAML or fails validation.
-    """
-    return asdict(_file_config(path))
-
-
-def effective_config(overrides: Mapping | None = None, *, key: str = '') -> dict:
+def effective_config(overrides: Mapping | None = None, *, key: str = '') -> ControllerConfig:
     """controllers.yaml with ``overrides`` (same layout as the file) merged on top."""
-    return validate(overrides, base=_file_config(), key=key)
+    return validate(overrides, base=load_config(), key=key)
+
+
+def to_dict(section: Section) -> dict:
+    """A config or one of its sections as plain JSON data (nested dicts, pairs as lists),
+    what a genome file's description stores; :func:`validate` reads it back."""
+    return to_jsonable(asdict(section))
 
 
 def to_jsonable(value: Any) -> Any:

@@ -25,18 +25,18 @@ class MLPNetwork(Network):
 
     @property
     def input_size(self) -> int:
-        return self.config['mlp']['history'] * self.obs_dim
+        return self.config.mlp.history * self.obs_dim
 
     @property
     def hidden_size(self) -> int:
-        return self.config['mlp']['hidden_factor'] * self.input_size
+        return self.config.mlp.hidden_factor * self.input_size
 
     def gene_blocks(self):
-        scale = self.config['common']['weight_init_scale']
-        bias_std = self.config['common']['bias_init_std']
+        scale = self.config.common.weight_init_scale
+        bias_std = self.config.common.bias_init_std
         blocks = []
         fan_in = self.input_size
-        for i in range(self.config['mlp']['hidden_layers']):
+        for i in range(self.config.mlp.hidden_layers):
             blocks.append(weight_block(f'hidden{i}.weight', fan_in, self.hidden_size, scale))
             blocks.append(bias_block(f'hidden{i}.bias', self.hidden_size, bias_std))
             fan_in = self.hidden_size
@@ -45,13 +45,13 @@ class MLPNetwork(Network):
         return blocks
 
     def state_shapes(self):
-        return {'history': (self.config['mlp']['history'], self.obs_dim)}
+        return {'history': (self.config.mlp.history, self.obs_dim)}
 
     def step(self, params, state, obs, in_place=False):
         history = np.concatenate([state['history'][:, :, 1:], obs[:, :, None, :]], axis=2)
         population, episodes = obs.shape[:2]
         x = history.reshape(population, episodes, -1)
-        for i in range(self.config['mlp']['hidden_layers']):
+        for i in range(self.config.mlp.hidden_layers):
             x = tanh_(linear(x, params[f'hidden{i}.weight'], params[f'hidden{i}.bias']))
         action = tanh_(linear(x, params['out.weight'], params['out.bias']))
         return action, {'history': history}

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .config import ControllerConfig
 from .genome import GenomeLayout
 
 
@@ -20,12 +21,13 @@ class Network:
 
     arch = ''
 
-    def __init__(self, obs_dim: int, act_dim: int, config: dict):
+    def __init__(self, obs_dim: int, act_dim: int, config: ControllerConfig):
         self.obs_dim = int(obs_dim)
         self.act_dim = int(act_dim)
+        #: the settings (each network reads ``common`` and its own section)
         self.config = config
         #: the arithmetic of the network (``common.dtype``): parameters and float states
-        self.dtype = np.dtype(config['common']['dtype'])
+        self.dtype = np.dtype(config.common.dtype)
         self.layout = GenomeLayout(self.gene_blocks())
         #: 1-D blocks that :meth:`expand` materialises per episode row for NumPy's sake (the
         #: compiled bias pass of layers.linear reads biases as they are)

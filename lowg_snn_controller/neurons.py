@@ -25,6 +25,8 @@ from typing import Mapping
 
 import numpy as np
 
+from lowg_rover_sim.base.typed_config import from_mapping
+
 from .layers import spike_linear
 from .sections import Range, Section
 
@@ -174,7 +176,8 @@ class NeuronModel:
 
     ``settings`` (the class attribute) is the model's settings dataclass, the
     ``neurons.<name>`` section of controllers.yaml (a frozen dataclass on
-    :class:`~.sections.Section`); an instance gets that section validated, as a dict.
+    :class:`~.sections.Section`); an instance holds one such settings object, checked
+    (``self.settings.<field>``).
 
     """
 
@@ -182,10 +185,16 @@ class NeuronModel:
     param_names: tuple[str, ...] = ()
     state_names: tuple[str, ...] = ()
 
-    def __init__(self, settings: Mapping):
-        self.settings = dict(settings)
-        self.param_bounds = {p: tuple(settings['bounds'][p]) for p in self.param_names}
-        self.param_init_ranges = {p: tuple(settings['init'][p]) for p in self.param_names}
+    settings: type[Section] = Section
+
+    def __init__(self, settings: Section):
+        cls = type(self).settings
+        if not isinstance(settings, cls):
+            raise TypeError(f'{self.name} neuron settings: expected a {cls.__name__}, got '
+                            f'{type(settings).__name__} (make_neuron_model takes a mapping)')
+        self.settings = settings
+        self.param_bounds = {p: getattr(settings.bounds, p) for p in self.param_names}
+        self.param_init_ranges = {p: getattr(settings.init, p) for p in self.param_names}
 
     def initial_state(self, shape, dtype=np.float64) -> State:
         """Resting state, one array of ``shape`` and ``dtype`` per state variable."""
@@ -234,7 +243,7 @@ class BerlandNeuron(NeuronModel):
     def initial_state(self, shape, dtype=np.float64) -> State:
         return {
             'm': np.zeros(shape, dtype),
-            't': np.full(shape, float(self.settings['initial_threshold']), dtype),
+            't': np.full(shape, self.settings.initial_threshold, dtype),
         }
 
     def step(self, state, current, params):
@@ -260,14 +269,14 @@ class IzhikevichNeuron(NeuronModel):
 
     def initial_state(self, shape, dtype=np.float64) -> State:
         return {
-            'v': np.full(shape, float(self.settings['v_init']), dtype),
-            'u': np.full(shape, float(self.settings['u_init']), dtype),
+            'v': np.full(shape, self.settings.v_init, dtype),
+            'u': np.full(shape, self.settings.u_init, dtype),
         }
 
     def step(self, state, current, params):
-        substeps = int(self.settings['substeps'])
-        h = float(self.settings['dt']) / substeps
-        limit = float(self.settings['v_limit'])
+        substeps = self.settings.substeps
+        h = self.settings.dt / substeps
+        limit = self.settings.v_limit
         v, u = state['v'], state['u']
         spikes = np.zeros(np.broadcast_shapes(np.shape(v), np.shape(current)), dtype=bool)
         for _ in range(substeps):
@@ -303,8 +312,11 @@ class LeakyIntegrateFireNeuron(NeuronModel):
         return {'v': np.where(spikes, 0.0, v)}, spikes
 
 
-def make_neuron_model(name: str, settings: Mapping) -> NeuronModel:
-    """Build the neuron model registered as ``name`` with its ``neurons.<name>`` settings."""
+def make_neuron_model(name: str, settings: Section | Mapping | None = None) -> NeuronModel:
+    """Build the neuron model registered as ``name`` with its ``neurons.<name>`` settings:
+    an instance of the model's ``settings`` dataclass, or a mapping of overrides of its
+    defaults (checked: ConfigError naming ``neurons.<name>.<key>``), or None (the
+    defaults)."""
     from .neuron_registry import neuron_model_classes  # the registry imports this module
 
     models = neuron_model_classes()
@@ -313,6 +325,8 @@ def make_neuron_model(name: str, settings: Mapping) -> NeuronModel:
     except KeyError:
         raise ValueError(
             f'unknown neuron model {name!r} (expected one of {sorted(models)})') from None
+    if not isinstance(settings, cls.settings):
+        settings = from_mapping(cls.settings, settings, key=f'neurons.{name}')
     return cls(settings)
 
 

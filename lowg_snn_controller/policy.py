@@ -26,7 +26,7 @@ from typing import Mapping
 import numpy as np
 
 from . import dense_kernels
-from .config import DEFAULTS, effective_config, to_jsonable, validate
+from .config import ControllerConfig, effective_config, to_dict, validate
 from .layers import padded_rows
 from .mlp import MLPNetwork
 from .network import Network
@@ -56,9 +56,14 @@ class PolicyParams:
 
 
 class Policy:
-    """A controller architecture bound to observation/action sizes and settings."""
+    """A controller architecture bound to observation/action sizes and settings
+    (``config``: the checked settings, e.g. from :func:`~.config.effective_config`;
+    :func:`make_policy` takes overrides instead)."""
 
-    def __init__(self, arch: str, obs_dim: int, act_dim: int, config: dict):
+    def __init__(self, arch: str, obs_dim: int, act_dim: int, config: ControllerConfig):
+        if not isinstance(config, ControllerConfig):
+            raise TypeError(f'config: expected a ControllerConfig, got {type(config).__name__}'
+                            ' (make_policy takes a mapping of overrides)')
         if arch not in ARCHITECTURES:
             raise ValueError(f'unknown arch {arch!r} (expected one of: '
                              f'{", ".join(ARCHITECTURES)})')
@@ -80,11 +85,14 @@ class Policy:
                 f'genome_size={self.genome_size})')
 
     def description(self) -> dict:
-        """JSON-serialisable dict that rebuilds this policy (:func:`policy_from_description`)."""
-        sections = {'common': self.config['common'], self.arch: self.config[self.arch]}
+        """JSON-serialisable dict that rebuilds this policy (:func:`policy_from_description`):
+        the sizes and, as plain dicts (:func:`~.config.to_dict`), the settings it uses,
+        ``common``, its architecture's section and, for the SNN, its neuron model's."""
+        config = self.config
+        sections = {'common': to_dict(config.common),
+                    self.arch: to_dict(getattr(config, self.arch))}
         if self.arch == 'snn':
-            model = self.config['snn']['neuron_model']
-            sections['neurons'] = {model: self.config['neurons'][model]}
+            sections['neurons'] = {config.snn.neuron_model: to_dict(config.neuron_settings)}
         return {
             'format': DESCRIPTION_FORMAT,
             'version': DESCRIPTION_VERSION,
@@ -92,7 +100,7 @@ class Policy:
             'obs_dim': self.obs_dim,
             'act_dim': self.act_dim,
             'genome_size': self.genome_size,
-            'config': to_jsonable(sections),
+            'config': sections,
         }
 
     def init_genomes(self, rng: np.random.Generator, n: int) -> np.ndarray:
@@ -173,7 +181,7 @@ class Policy:
         (``dense_kernels.sanitize``)."""
         obs = np.ascontiguousarray(obs)
         out = np.empty(obs.shape, dtype=self.network.dtype)
-        dense_kernels.sanitize(obs.reshape(-1), self.config['common']['obs_clip'],
+        dense_kernels.sanitize(obs.reshape(-1), self.config.common.obs_clip,
                                out.reshape(-1))
         return out
 
@@ -252,8 +260,10 @@ def policy_from_description(description: Mapping) -> Policy:
             and 'dtype' not in config['common']:
         # written before common.dtype existed: those networks ran in float64
         config = {**config, 'common': {**config['common'], 'dtype': 'float64'}}
+    # over the dataclass defaults (not controllers.yaml): a key the description lacks is
+    # a setting newer than its file, whose default is what that file's policy ran with
     policy = Policy(description['arch'], description['obs_dim'], description['act_dim'],
-                    validate(config, base=DEFAULTS))
+                    validate(config))
     if policy.genome_size != description['genome_size']:
         raise ValueError(
             f'description: genome_size {description["genome_size"]!r} does not match the '

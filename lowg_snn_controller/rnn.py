@@ -19,15 +19,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from .config import CommonConfig
 from .genome import bias_block, weight_block
 from .layers import linear, preprocessor, tanh_
 from .network import Network
 
 
-def preprocessor_blocks(obs_dim: int, config: dict, prefix: str = 'pre'):
-    """Gene blocks of the ``in -> 2 in -> in`` preprocessor (thesis 4.1)."""
-    scale = config['common']['weight_init_scale']
-    bias_std = config['common']['bias_init_std']
+def preprocessor_blocks(obs_dim: int, common: CommonConfig, prefix: str = 'pre'):
+    """Gene blocks of the ``in -> 2 in -> in`` preprocessor (thesis 4.1); ``common``: the
+    initialisation scales."""
+    scale = common.weight_init_scale
+    bias_std = common.bias_init_std
     return [
         weight_block(f'{prefix}.hidden.weight', obs_dim, 2 * obs_dim, scale),
         bias_block(f'{prefix}.hidden.bias', 2 * obs_dim, bias_std),
@@ -41,13 +43,13 @@ class RNNNetwork(Network):
 
     @property
     def recurrent_size(self) -> int:
-        return self.config['rnn']['recurrent_factor'] * self.obs_dim
+        return self.config.rnn.recurrent_factor * self.obs_dim
 
     def gene_blocks(self):
-        scale = self.config['common']['weight_init_scale']
-        bias_std = self.config['common']['bias_init_std']
+        scale = self.config.common.weight_init_scale
+        bias_std = self.config.common.bias_init_std
         r, a = self.recurrent_size, self.act_dim
-        return preprocessor_blocks(self.obs_dim, self.config) + [
+        return preprocessor_blocks(self.obs_dim, self.config.common) + [
             weight_block('recurrent.weight', self.obs_dim + r + a, r, scale),
             bias_block('recurrent.bias', r, bias_std),
             weight_block('out.weight', r + a, a, scale),

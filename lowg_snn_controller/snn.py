@@ -47,6 +47,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import snn_kernels
+from .config import ControllerConfig
 from .genome import GeneBlock, weight_block
 from .layers import linear, preprocessor
 from .network import Network
@@ -57,9 +58,8 @@ from .rnn import preprocessor_blocks
 class SNNNetwork(Network):
     arch = 'snn'
 
-    def __init__(self, obs_dim: int, act_dim: int, config: dict):
-        model_name = config['snn']['neuron_model']
-        self.neuron = make_neuron_model(model_name, config['neurons'][model_name])
+    def __init__(self, obs_dim: int, act_dim: int, config: ControllerConfig):
+        self.neuron = make_neuron_model(config.snn.neuron_model, config.neuron_settings)
         super().__init__(obs_dim, act_dim, config)
         if self.compiled:  # the compiled pass reads the (P, 1, n) neuron parameters in place
             self.row_vectors = self.row_vectors - {
@@ -74,7 +74,7 @@ class SNNNetwork(Network):
 
     @property
     def context_size(self) -> int:
-        return self.config['snn']['context_factor'] * self.obs_dim
+        return self.config.snn.context_factor * self.obs_dim
 
     @property
     def layer_sizes(self) -> dict[str, int]:
@@ -89,22 +89,22 @@ class SNNNetwork(Network):
         ]
 
     def gene_blocks(self):
-        scale = self.config['common']['weight_init_scale']
+        scale = self.config.common.weight_init_scale
         n, c, a = self.obs_dim, self.context_size, self.act_dim
-        snn = self.config['snn']
+        snn = self.config.snn
         return (
-            preprocessor_blocks(n, self.config)
+            preprocessor_blocks(n, self.config.common)
             + [self._input_block(n, scale)] + self._neuron_blocks('l1', n)
             + [weight_block('l2.weight', n + c + a, c, scale)] + self._neuron_blocks('l2', c)
             + [weight_block('l3.weight', c + a, a, scale)] + self._neuron_blocks('l3', a)
-            + [GeneBlock('out.gain', (a,), ('uniform',) + tuple(snn['gain_init']),
-                         tuple(snn['gain_bounds']))]
+            + [GeneBlock('out.gain', (a,), ('uniform',) + snn.gain_init,
+                         snn.gain_bounds)]
         )
 
     def _input_block(self, n: int, scale: float) -> GeneBlock:
         """L1's input weights: dense (in, in), or one weight per input (``one_to_one``,
         fan-in 1: init N(0, scale^2))."""
-        if self.config['snn'].get('input_mapping', 'dense') == 'one_to_one':
+        if self.config.snn.input_mapping == 'one_to_one':
             return GeneBlock('l1.weight', (n,), ('normal', scale))
         return weight_block('l1.weight', n, n, scale)
 
@@ -115,7 +115,7 @@ class SNNNetwork(Network):
                 shapes[f'{layer}.{name}'] = (size,)
         shapes['l2.spikes'] = (self.context_size,)
         shapes['l3.spikes'] = (self.act_dim,)
-        shapes['l3.train'] = (self.config['snn']['spike_train_length'], self.act_dim)
+        shapes['l3.train'] = (self.config.snn.spike_train_length, self.act_dim)
         shapes['l3.cursor'] = ()
         shapes['l3.count'] = (self.act_dim,)
         return shapes
@@ -129,7 +129,7 @@ class SNNNetwork(Network):
         state['l2.spikes'] = np.zeros((population, episodes, self.context_size), dtype=bool)
         state['l3.spikes'] = np.zeros((population, episodes, self.act_dim), dtype=bool)
         state['l3.train'] = np.zeros(
-            (population, episodes, self.config['snn']['spike_train_length'], self.act_dim),
+            (population, episodes, self.config.snn.spike_train_length, self.act_dim),
             dtype=bool)
         state['l3.cursor'] = np.zeros((population, episodes), dtype=np.int64)
         state['l3.count'] = np.zeros((population, episodes, self.act_dim), dtype=np.int64)
@@ -213,11 +213,11 @@ class SNNNetwork(Network):
         """Step-ready parameters, plus ``out.sine_table (P, N + 1, A)``: the action
         ``sin(gain * (k / N))`` of each spike count k, made once per unpack (the same
         operations as decoding each step, so the same bits)."""
-        if self.config['snn'].get('input_mapping', 'dense') == 'one_to_one':
+        if self.config.snn.input_mapping == 'one_to_one':
             weights = arrays['l1.weight']  # (P, in): the diagonal of L1's input matrix
             arrays = {**arrays, 'l1.weight': weights[:, :, None] * np.eye(weights.shape[1])}
         params = super().prepare(arrays)
-        length = self.config['snn']['spike_train_length']
+        length = self.config.snn.spike_train_length
         frequencies = (np.arange(length + 1) / length)[None, :, None]
         params['out.sine_table'] = np.sin(params['out.gain'] * frequencies.astype(self.dtype))
         return params

@@ -212,7 +212,7 @@ def test_every_config_file_loads_with_its_loader():
     worlds = sim_config.load_worlds()
     assert set(worlds) == {'earth', 'mars', 'moon', 'ceres', 'ceres_low_movement_cost'}
     assert worlds['moon'].reward == sim_config.RewardConfig()
-    assert controller_config.load_config() == controller_config.DEFAULTS
+    assert controller_config.load_config() == controller_config.ControllerConfig()
 
 
 @pytest.mark.parametrize('preset', ['evolve_quick.yaml', 'evolve_thesis.yaml'])

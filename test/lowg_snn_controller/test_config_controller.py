@@ -1,5 +1,6 @@
 """Controller settings (lowg_snn_controller.config): dataclass defaults, controllers.yaml
 overrides, and the descriptions that genome files store."""
+from dataclasses import replace
 import json
 
 import numpy as np
@@ -8,8 +9,8 @@ import pytest
 from lowg_snn_controller.config import (
     ConfigError,
     ControllerConfig,
-    DEFAULTS,
     load_config,
+    to_dict,
     validate,
 )
 from lowg_snn_controller.genome_file import load_genome
@@ -89,7 +90,7 @@ def test_a_description_from_before_common_dtype_rebuilds_a_float64_network():
     description = _old_description('snn-berland')
     description['config']['common'] = {k: v for k, v in OLD_CONFIG_COMMON.items()
                                        if k != 'dtype'}
-    assert policy_from_description(description).config['common']['dtype'] == 'float64'
+    assert policy_from_description(description).config.common.dtype == 'float64'
 
 
 def test_a_description_with_a_wrong_type_is_refused_in_one_line():
@@ -99,22 +100,45 @@ def test_a_description_with_a_wrong_type_is_refused_in_one_line():
         policy_from_description(description)
 
 
-def test_the_dict_the_networks_read_is_the_dataclass_defaults():
-    assert validate(None) == DEFAULTS == load_config()
-    assert DEFAULTS['snn']['gain_bounds'] == (-4 * np.pi, 4 * np.pi)
-    assert ControllerConfig().neurons.berland.bounds.c == (0.05, 4.0)
+def test_the_config_the_networks_read_is_the_dataclass_defaults():
+    defaults = ControllerConfig()
+    assert validate(None) == defaults == load_config()
+    assert defaults.snn.gain_bounds == (-4 * np.pi, 4 * np.pi)
+    assert defaults.neurons.berland.bounds.c == (0.05, 4.0)
+    policy = make_policy('snn', 5, 3)
+    assert policy.config == defaults and policy.network.config is policy.config
+    assert policy.network.neuron.settings is policy.config.neurons.berland
+
+
+def test_plain_dicts_are_the_boundary_a_description_round_trips():
+    """to_dict gives JSON data (pairs as lists); validate reads it back to the same config;
+    a policy refuses a dict in place of the typed config."""
+    config = validate({'snn': {'input_mapping': 'one_to_one', 'neuron_model': 'lif'}})
+    data = to_dict(config)
+    assert data['snn']['gain_bounds'] == [-4 * np.pi, 4 * np.pi]
+    assert json.loads(json.dumps(data)) == data
+    assert validate(data) == config
+    policy = make_policy('snn', 5, 3, {'snn': {'neuron_model': 'lif'}})
+    assert policy.description()['config'] == {
+        'common': to_dict(policy.config.common), 'snn': to_dict(policy.config.snn),
+        'neurons': {'lif': to_dict(policy.config.neurons.lif)}}
+    from lowg_snn_controller.policy import Policy
+    with pytest.raises(TypeError, match='expected a ControllerConfig'):
+        Policy('snn', 5, 3, data)
 
 
 def test_an_override_changes_only_the_keys_it_names(tmp_path):
     path = tmp_path / 'controllers.yaml'
     path.write_text('neurons:\n  berland:\n    init: {a: [0.6, 1]}\nsnn:\n'
                     '  spike_train_length: 20\n')
-    config = load_config(path)
-    assert config['neurons']['berland']['init'] == {'a': (0.6, 1.0), 'b': (0.0, 0.5),
-                                                    'c': (0.2, 2.0)}
-    assert config['snn'] == {**DEFAULTS['snn'], 'spike_train_length': 20}
-    assert {k: v for k, v in config.items() if k not in ('snn', 'neurons')} == \
-        {k: v for k, v in DEFAULTS.items() if k not in ('snn', 'neurons')}
+    config, defaults = load_config(path), ControllerConfig()
+    assert config.neurons.berland.init == type(defaults.neurons.berland.init)(
+        a=(0.6, 1.0), b=(0.0, 0.5), c=(0.2, 2.0))
+    assert config.neurons.berland.bounds == defaults.neurons.berland.bounds
+    assert config.snn == replace(defaults.snn, spike_train_length=20)
+    assert (config.common, config.mlp, config.rnn) == \
+        (defaults.common, defaults.mlp, defaults.rnn)
+    assert config.neurons.lif == defaults.neurons.lif
 
 
 @pytest.mark.parametrize('text, expected', [

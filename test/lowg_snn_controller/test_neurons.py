@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from lowg_snn_controller import berland_kernels, berland_step
-from lowg_snn_controller.config import DEFAULTS
+from lowg_snn_controller.config import ControllerConfig
 from lowg_snn_controller.layers import spike_linear
 from lowg_snn_controller.neurons import make_neuron_model, NEURON_MODELS
 
@@ -69,7 +69,7 @@ def test_berland_step_non_finite_follows_the_literal_rule():
 
 @pytest.mark.parametrize('name', sorted(NEURON_MODELS))
 def test_models_spike_for_strong_input_only(name):
-    model = make_neuron_model(name, DEFAULTS['neurons'][name])
+    model = make_neuron_model(name, getattr(ControllerConfig().neurons, name))
     assert set(model.param_bounds) == set(model.param_names)
     rng = np.random.default_rng(0)
     shape = (4, 3, 6)

@@ -46,8 +46,9 @@ def test_rover_genome_sizes_are_stable():
 def test_neuron_params_initialised_inside_bounds():
     policy = make_policy('snn', 5, 2)
     genomes = policy.init_genomes(np.random.default_rng(1), 50)
-    bounds = load_config()['neurons']['berland']['bounds']
-    for name, (low, high) in bounds.items():
+    bounds = load_config().neurons.berland.bounds
+    for name in ('a', 'b', 'c'):
+        low, high = getattr(bounds, name)
         values = genomes[:, policy.layout[f'l2.{name}']]
         assert values.min() >= low and values.max() <= high
     # out-of-range genes are clipped on unpack
