@@ -8,7 +8,9 @@ mujoco, no gymnasium, no simulator module. The node is a thin adapter: the polic
 :class:`lowg_snn_controller.rover_controller.RoverController`, which inputs make a step
 :mod:`lowg_snn_controller.input_monitor`, which command each step sends
 :mod:`lowg_snn_controller.control_loop`, the safe command, tilt stop, soft start, limits
-and timing figures :mod:`lowg_snn_controller.safety`; all ROS-free.
+and timing figures :mod:`lowg_snn_controller.safety`, the lifecycle and arming state, the
+log lines and the /diagnostics status :mod:`lowg_snn_controller.controller_state`; all
+ROS-free.
 
 A managed (lifecycle) node (``rclpy.lifecycle``; ``ros2 lifecycle set /lowg_controller
 configure|activate|deactivate|cleanup|shutdown``, or the ``~/change_state`` service):
@@ -36,12 +38,9 @@ Topics (relative names: a namespace moves them all):
   order) and ``imu`` (sensor_msgs/Imu);
 - publishes ``effort_controller/commands`` (std_msgs/Float64MultiArray, 13 efforts in N m,
   ``ACTUATED_JOINTS`` order; reliable, depth 10) and ``/diagnostics``
-  (diagnostic_msgs/DiagnosticArray, about 1 Hz: the lifecycle state, the stop and its
-  reason, loop rate and timing figures (period mean, p50, p99, worst deviation, missed
-  deadlines, input ages at the step, step compute time), rejected messages, skipped,
-  stale, safe, clamped and non-finite steps, the genome in use). Level ERROR while a tilt
-  stop is latched or the last configure failed; WARN while inputs are stale or bad
-  messages, skipped or non-finite steps happened since the last report; else OK.
+  (diagnostic_msgs/DiagnosticArray, about 1 Hz, one status ``<node>: control loop``: its
+  level, message and values are :meth:`lowg_snn_controller.controller_state.
+  ControllerState.health`'s);
 - service ``~/rearm`` (std_srvs/Trigger): clear a latched tilt stop while active
   (refused while still tilted); deactivate + activate does the same.
 
@@ -104,23 +103,22 @@ from lowg_rover_sim.spec import (
     JOINT_STATES_TOPIC,
     rover_spec,
 )
-from lowg_snn_controller.control_loop import ExactLoop, RealtimeLoop
 from lowg_snn_controller.controller_parameters import (
     age_limits,
     CONTROLLER_PARAMETERS,
     NODE_NAME,
     safety_config,
 )
-from lowg_snn_controller.genome_file import GenomeFileError, load_genome
-from lowg_snn_controller.input_monitor import ExactPairing, LoopRate, RealtimePairing
-from lowg_snn_controller.rover_controller import RoverController
-from lowg_snn_controller.safety import roll_pitch, tilt_problem
+from lowg_snn_controller.controller_state import ControllerState
+from lowg_snn_controller.genome_file import load_genome
 
 __all__ = ['ControllerNode', 'NODE_NAME']
 
 DIAGNOSTICS_PERIOD_S = 1.0
 WARN_THROTTLE_S = 1.0
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
+#: controller_state's levels (0, 1, 2) as diagnostic_msgs writes them
+LEVELS = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
 
 
 def stamp_of(msg) -> tuple[int, int]:
@@ -128,7 +126,8 @@ def stamp_of(msg) -> tuple[int, int]:
 
 
 class ControllerNode(LifecycleNode):
-    """The controller node (see the module docstring)."""
+    """The controller node (see the module docstring); its state is :attr:`control`
+    (:class:`lowg_snn_controller.controller_state.ControllerState`)."""
 
     def __init__(self, **values):
         """``values``: parameter values at start by name (:data:`CONTROLLER_PARAMETERS`;
@@ -140,16 +139,11 @@ class ControllerNode(LifecycleNode):
         if not path:
             raise ValueError('no genome: pass --genome FILE or -p genome_path:=FILE')
         self.pairing = start['input_pairing']
-        self.limits = age_limits(start)
-        self.settings = safety_config(start)
         load_genome(path)  # a file that cannot be used stops the node now, in one line
         self.spec = rover_spec()
-        self.state = 'unconfigured'
-        self.loop = None
-        self.problem = None  # why the last configure or activate failed
-        self._entities = ()
-        self._rate = LoopRate()
-        self._reported = None
+        self.control = ControllerState(self.pairing, age_limits(start), safety_config(start),
+                                       self.spec, autostart=start['autostart'])
+        self._timer = None
         self._command = Float64MultiArray()
         self._command_dim = MultiArrayDimension(size=self.spec.act_dim,
                                                 stride=self.spec.act_dim)
@@ -163,39 +157,32 @@ class ControllerNode(LifecycleNode):
         self._pub = self.create_publisher(
             Float64MultiArray, COMMAND_TOPIC, commands_qos,
             event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
-        self._stale_since_s = None  # real time: when the current stale spell began
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics,
                           clock=self._steady)
         self.create_service(Trigger, '~/rearm', self._on_rearm)
-        self._rate.report(time.monotonic())
+        self.control.rate.report(time.monotonic())
         if start['autostart']:
             for transition in (self.trigger_configure, self.trigger_activate):
                 if transition() != SUCCESS:
-                    raise ValueError(f'autostart: {self.problem}')
+                    raise ValueError(f'autostart: {self.control.problem}')
         else:
             self.get_logger().info(
                 f'controller unconfigured, genome {path}: configure, check '
                 '/diagnostics, then activate to arm it')
 
+    @property
+    def loop(self):
+        """The control loop (None unless configured)."""
+        return self.control.loop
+
     # lifecycle transitions
     def on_configure(self, state):
         path = self.get_parameter('genome_path').value
-        try:
-            core = RoverController.from_file(path, self.spec)
-        except (GenomeFileError, ValueError, OSError) as error:
-            return self._refuse('configure', str(error))
-        if self.pairing == 'exact':
-            inputs = ExactPairing(core.spec.joint_names)
-            self.loop = ExactLoop(core, inputs, self.settings)
-        else:
-            inputs = RealtimePairing(self.limits, core.spec.joint_names)
-            self.loop = RealtimeLoop(core, inputs, self.settings)
-        self.core, self.inputs = core, inputs
-        self._stale_since_s = None
-        self._reported = (inputs.snapshot(), vars(self.loop.guard.counters).copy())
+        if self.control.configure(path) is not None:
+            return self._refused()
         quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
         commands_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         inputs_qos = commands_qos if self.pairing == 'exact' else qos_profile_sensor_data
@@ -206,39 +193,19 @@ class ControllerNode(LifecycleNode):
                                      event_callbacks=quiet))
         self._timer = None
         if self.pairing == 'realtime':
-            self._timer = self.create_timer(core.spec.control_dt_s, self._on_control_tick,
-                                            clock=self._steady)
-        self.state, self.problem = 'inactive', None
-        guard = self.loop.guard
-        rate = ('every joint state + IMU pair of equal stamp (no soft start, no tilt '
-                'stop)' if self.pairing == 'exact' else
-                f'{1 / core.spec.control_dt_s:g} Hz, inputs at most '
-                f'{inputs.limits.joint_states_s:g} s (joint states) / '
-                f'{inputs.limits.imu_s:g} s (IMU) old, tilt stop past '
-                f'{self.settings.max_tilt_rad:g} rad, soft start '
-                f'{self.settings.soft_start_s:g} s')
-        self.get_logger().info(
-            f'{core.policy.arch} controller ready: {path} '
-            f'({core.policy.genome_size} genes, task {core.task}); '
-            f'input_pairing {self.pairing}: {rate}; safe command: '
-            f'{guard.safe_command_name}; efforts within '
-            f'{self.settings.effort_limit_scale:g} x the limits; inactive (not armed)')
+            self._timer = self.create_timer(self.control.core.spec.control_dt_s,
+                                            self._on_control_tick, clock=self._steady)
+        self.get_logger().info(self.control.ready_message(path))
         return SUCCESS
 
     def on_activate(self, state):
-        problem = self.loop.arm()
-        if problem is not None:
-            return self._refuse('activate', problem)
-        self.problem = None
-        self.state = 'active'
-        self.get_logger().info('armed: the policy drives' + (
-            f' (soft start over {self.settings.soft_start_s:g} s)'
-            if self.pairing == 'realtime' and self.loop.guard.ramp_steps else ''))
+        if self.control.activate() is not None:
+            return self._refused()
+        self.get_logger().info(self.control.armed_message())
         return SUCCESS
 
     def on_deactivate(self, state):
-        self.loop.disarm()
-        self.state = 'inactive'
+        self.control.deactivate()
         if self.pairing == 'realtime':
             self._publish(self._safe_now())
         self.get_logger().info('disarmed: sending the safe command')
@@ -246,23 +213,22 @@ class ControllerNode(LifecycleNode):
 
     def on_cleanup(self, state):
         self._release()
-        self.state = 'unconfigured'
+        self.control.state = 'unconfigured'
         self.get_logger().info('cleaned up: unconfigured')
         return SUCCESS
 
     def on_shutdown(self, state):
         self._release()
-        self.state = 'finalized'
+        self.control.state = 'finalized'
         return SUCCESS
 
     def on_error(self, state):
         self._release()
-        self.state = 'unconfigured'
+        self.control.state = 'unconfigured'
         return SUCCESS
 
-    def _refuse(self, transition: str, problem: str):
-        self.problem = f'{transition} refused: {problem}'
-        self.get_logger().error(self.problem)
+    def _refused(self):
+        self.get_logger().error(self.control.problem)
         return FAILURE
 
     def _release(self):
@@ -276,7 +242,8 @@ class ControllerNode(LifecycleNode):
         for subscription in self._per_step_subscriptions:
             self.destroy_subscription(subscription)
         self._per_step_subscriptions = ()
-        self.loop, self._timer = None, None
+        self.control.released()
+        self._timer = None
 
     def destroy_node(self):
         try:
@@ -298,39 +265,26 @@ class ControllerNode(LifecycleNode):
         for parameter in parameters:
             if parameter.name != 'genome_path':
                 continue
-            if self.loop is None:
-                try:
-                    load_genome(parameter.value)
-                except GenomeFileError as error:
-                    return SetParametersResult(successful=False, reason=str(error))
-                continue
-            problem = self.core.offer_genome(parameter.value)
+            configured = self.loop is not None
+            problem = self.control.offer_genome(parameter.value)
             if problem is not None:
                 return SetParametersResult(successful=False, reason=problem)
-            if self.pairing == 'realtime':
-                self.inputs.restart()
-            self.get_logger().info(f'genome {parameter.value} accepted; it takes over at '
-                                   'the next episode start')
+            if configured:
+                self.get_logger().info(f'genome {parameter.value} accepted; it takes over '
+                                       'at the next episode start')
         return SetParametersResult(successful=True)
 
     def _on_rearm(self, request, response):
-        if self.state != 'active' or self.pairing != 'realtime':
-            response.success = False
-            response.message = (f'{self.state}: nothing to re-arm (activate instead)'
-                                if self.pairing == 'realtime' else
-                                'exact pairing has no tilt stop')
-            return response
-        problem = self.loop.rearm()
-        response.success = problem is None
-        response.message = problem or 're-armed: the policy drives again (soft start)'
-        self.get_logger().info(response.message if problem is None else
-                               f'rearm refused: {problem}')
+        response.success, response.message = self.control.rearm()
+        if self.control.state == 'active' and self.pairing == 'realtime':
+            self.get_logger().info(response.message if response.success else
+                                   f'rearm refused: {response.message}')
         return response
 
     # inputs and the control step
     def _on_joints(self, msg):
-        problem = self.inputs.on_joint_state(msg.name, msg.position, msg.velocity,
-                                             stamp_of(msg), time.monotonic())
+        problem = self.control.inputs.on_joint_state(msg.name, msg.position, msg.velocity,
+                                                     stamp_of(msg), time.monotonic())
         if problem is not None:
             self.get_logger().warn(f'joint state rejected: {problem}',
                                    throttle_duration_sec=WARN_THROTTLE_S)
@@ -339,8 +293,9 @@ class ControllerNode(LifecycleNode):
 
     def _on_imu(self, msg):
         o, g, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
-        problem = self.inputs.on_imu((o.x, o.y, o.z, o.w), (g.x, g.y, g.z),
-                                     (a.x, a.y, a.z), stamp_of(msg), time.monotonic())
+        problem = self.control.inputs.on_imu((o.x, o.y, o.z, o.w), (g.x, g.y, g.z),
+                                             (a.x, a.y, a.z), stamp_of(msg),
+                                             time.monotonic())
         if problem is not None:
             self.get_logger().warn(f'IMU sample rejected: {problem}',
                                    throttle_duration_sec=WARN_THROTTLE_S)
@@ -348,10 +303,10 @@ class ControllerNode(LifecycleNode):
             self._on_exact_input()
 
     def _on_exact_input(self):
-        step = self.inputs.pair()
+        step = self.control.inputs.pair()
         if step is None:
             return
-        self._rate.step()
+        self.control.rate.step()
         tick = self.loop.step(step)
         if tick is None:
             if step.kind == 'skip' and self.loop.armed:
@@ -366,23 +321,16 @@ class ControllerNode(LifecycleNode):
     def _on_control_tick(self):
         now = time.monotonic()
         tick = self.loop.tick(now)
-        self._rate.step()
+        self.control.rate.step()
         self._publish(array.array('d', tick.efforts.tobytes()))
         self.loop.computed(now)
         if tick.kind in ('stale', 'skip') and self.loop.armed:
             what = 'stale input' if tick.kind == 'stale' else 'step skipped'
             self.get_logger().warn(f'{what}, sending the safe command: {tick.reason}',
                                    throttle_duration_sec=WARN_THROTTLE_S)
-            if tick.kind == 'stale' and self._stale_since_s is None:
-                self._stale_since_s = now
-        elif tick.kind in ('control', 'nonfinite') and self._stale_since_s is not None:
-            waited = now - self._stale_since_s
-            self.get_logger().info(
-                f'inputs fresh after {waited:.2f} s: control starts' if
-                self.core.episodes == 1 and not self.inputs.counters.stale_periods
-                else f'fresh input after {waited:.2f} s without: control resumes '
-                'with a new episode')
-            self._stale_since_s = None
+        fresh = self.control.fresh_message(tick, now)
+        if fresh is not None:
+            self.get_logger().info(fresh)
         self._announce(tick)
 
     def _announce(self, tick):
@@ -408,76 +356,11 @@ class ControllerNode(LifecycleNode):
             if rclpy.ok():
                 raise
 
-    # /diagnostics
-    def _health(self, now: float) -> tuple[int, str, dict]:
-        """(level, message, values) of the control loop now."""
-        values = {'lifecycle_state': self.state, 'input_pairing': self.pairing,
-                  'autostart': self.get_parameter('autostart').value}
-        if self.loop is None:
-            level = DiagnosticStatus.ERROR if self.problem else DiagnosticStatus.OK
-            return level, f'{self.state}: ' + (self.problem or 'configure to load the '
-                                               'genome'), values
-        guard, inputs = self.loop.guard, self.inputs
-        ok, summary = inputs.health(now, self._reported[0])
-        safety_events = [f'{vars(guard.counters)[key] - self._reported[1][key]} '
-                         f'{key.replace("_", " ")}' for key in ('nonfinite_efforts',)
-                         if vars(guard.counters)[key] > self._reported[1][key]]
-        self._reported = (inputs.snapshot(), vars(guard.counters).copy())
-        level = DiagnosticStatus.OK if ok and not safety_events else DiagnosticStatus.WARN
-        if safety_events:
-            summary = '; '.join([summary] + safety_events)
-        orientation = self.loop.orientation()
-        tilted = None if orientation is None else \
-            tilt_problem(orientation, self.settings.max_tilt_rad)
-        if guard.stopped:
-            level, summary = DiagnosticStatus.ERROR, f'{guard.stop_reason}; re-arm to ' \
-                'drive again (deactivate + activate, or ~/rearm)'
-        elif self.problem:
-            level, summary = DiagnosticStatus.ERROR, self.problem
-        elif self.state != 'active':
-            summary = 'not armed, ' + ('sending the safe command' if self.pairing ==
-                                       'realtime' else 'no commands') + '; ' + (
-                summary if not ok else 'inputs fresh' if self.pairing == 'realtime'
-                else summary)
-            if tilted and self.pairing == 'realtime':
-                level = max(level, DiagnosticStatus.WARN)
-                summary += f'; {tilted}: activation would be refused'
-        values.update({
-            'genome': self.core.genome_path,
-            'genome_pending': self.core.genome_pending,
-            'task': self.core.task,
-            'architecture': self.core.policy.arch,
-            'loop_rate_hz': f'{self._rate.report(now):.2f}',
-            'episodes': self.core.episodes,
-            'armed': self.loop.armed,
-            'stop': guard.stop_reason or 'none',
-            'safe_command': guard.safe_command_name,
-            'effort_limit_scale': self.settings.effort_limit_scale,
-        })
-        if orientation is not None:
-            roll, pitch = roll_pitch(orientation)
-            values['roll_rad'], values['pitch_rad'] = f'{roll:.4f}', f'{pitch:.4f}'
-        if self.pairing == 'realtime':
-            values['max_tilt_rad'] = self.settings.max_tilt_rad
-            values['soft_start_s'] = self.settings.soft_start_s
-            values['soft_start_fraction'] = f'{guard.ramp_fraction:.3f}'
-            values['control_period_s'] = self.core.spec.control_dt_s
-            for name, age in inputs.ages_s(now).items():
-                values[f'{name}_age_s'] = 'none yet' if age is None else f'{age:.4f}'
-            values['max_joint_state_age_s'] = inputs.limits.joint_states_s
-            values['max_imu_age_s'] = inputs.limits.imu_s
-            values.update(self.loop.timing.summary(now))
-        else:
-            values['tilt_stop'] = values['soft_start'] = 'off (exact pairing)'
-        values.update(vars(inputs.counters))
-        values.update(vars(guard.counters))
-        return level, f'{self.state}: {summary}', values
-
     def _publish_diagnostics(self):
-        level, message, values = self._health(time.monotonic())
+        level, message, values = self.control.health(time.monotonic())
         status = DiagnosticStatus(
-            level=level, name=f'{self.get_fully_qualified_name()}: control loop',
-            hardware_id=self.core.task if self.loop is not None else '',
+            level=LEVELS[level], name=f'{self.get_fully_qualified_name()}: control loop',
+            hardware_id=self.control.core.task if self.loop is not None else '',
             message=message,
             values=[KeyValue(key=key, value=str(value)) for key, value in values.items()])
         array_msg = DiagnosticArray(status=[status])
