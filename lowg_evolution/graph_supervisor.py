@@ -25,6 +25,8 @@ import time
 
 from lowg_rover_sim.base.node_runner import SUPERVISOR_PDEATHSIG_ENV, SUPERVISOR_PID_ENV
 from lowg_rover_sim.base.process_signals import install, STOP_SIGNALS
+from lowg_rover_sim.sim_parameters import SIM_PARAMETERS
+from lowg_snn_controller.controller_parameters import CONTROLLER_PARAMETERS
 
 
 def private_namespaces(graphs: int, token: str | None = None) -> list[str]:
@@ -50,14 +52,14 @@ def sim_command(task: str, mode: str = 'lockstep', *, seed: int | None = None,
                 real_time_factor: float | None = None, autostart: bool = True,
                 namespace: str | None = None) -> list[str]:
     """The command line that starts the sim node in a new Python process (in
-    ``namespace``: its topics and services then live under it)."""
-    argv = [sys.executable, '-m', 'lowg_rover_sim.sim_node', '--task', task, '--mode', mode]
-    for flag, value in (('--seed', seed), ('--max-steps', max_steps),
-                        ('--reset-noise-scale', reset_noise_scale),
-                        ('--real-time-factor', real_time_factor)):
-        if value is not None:
-            argv += [flag, repr(value)]
-    return _in_namespace(argv if autostart else argv + ['--no-autostart'], namespace)
+    ``namespace``: its topics and services then live under it); each value is given with
+    its parameter's option (:data:`lowg_rover_sim.sim_parameters.SIM_PARAMETERS`;
+    ``seed`` is ``episode_seed``; None: the node's default)."""
+    argv = [sys.executable, '-m', 'lowg_rover_sim.sim_node'] + SIM_PARAMETERS.command_line({
+        'task': task, 'mode': mode, 'episode_seed': seed, 'max_steps': max_steps,
+        'reset_noise_scale': reset_noise_scale, 'real_time_factor': real_time_factor,
+        'autostart': autostart})
+    return _in_namespace(argv, namespace)
 
 
 def controller_command(genome: str | os.PathLike, namespace: str | None = None, *,
@@ -67,11 +69,15 @@ def controller_command(genome: str | os.PathLike, namespace: str | None = None, 
     ``exact`` (one command per sim step, by stamp: what lockstep evaluation needs for the
     headless bits) or ``realtime`` (the controller's own control loop, as on a rover).
     ``autostart``: the managed node configures and activates itself at start (a
-    simulated graph; false: it waits to be armed, as on a rover)."""
-    return _in_namespace([sys.executable, '-m', 'lowg_snn_controller.controller_node',
-                          '--genome', str(genome),
-                          '--ros-args', '-p', f'input_pairing:={input_pairing}',
-                          '-p', f'autostart:={str(autostart).lower()}'], namespace)
+    simulated graph; false: it waits to be armed, as on a rover). The option and the
+    parameter names are :data:`lowg_snn_controller.controller_parameters.
+    CONTROLLER_PARAMETERS`'."""
+    schema = CONTROLLER_PARAMETERS
+    return _in_namespace(
+        [sys.executable, '-m', 'lowg_snn_controller.controller_node',
+         *schema.command_line({'genome_path': str(genome)}), '--ros-args',
+         *schema.ros_arguments({'input_pairing': input_pairing, 'autostart': autostart})],
+        namespace)
 
 
 def clean_shared_memory() -> bool:
@@ -213,8 +219,7 @@ def _is_stopped(pid: int) -> bool:
 
 def main(argv=None) -> int:
     from lowg_rover_sim.base.cli import cli_errors
-    from lowg_rover_sim.sim_loop import MODES
-    from lowg_rover_sim.spec import DEFAULT_TASK, rover_task_names
+    from lowg_rover_sim.sim_loop import REALTIME
 
     @cli_errors
     def _main():
@@ -222,15 +227,20 @@ def main(argv=None) -> int:
             prog='python -m lowg_evolution.graph_supervisor',
             description='Start the sim and controller nodes as supervised processes (the '
             'ROS graph without launch).')
-        parser.add_argument('--task', default=DEFAULT_TASK, choices=rover_task_names())
-        parser.add_argument('--genome', required=True, help='genome file (.npz)')
-        parser.add_argument('--mode', default='realtime', choices=MODES)
-        parser.add_argument('--seed', type=int, default=None)
-        parser.add_argument('--real-time-factor', type=float, default=None)
+        task, mode, seed, factor = (SIM_PARAMETERS[name] for name in (
+            'task', 'mode', 'episode_seed', 'real_time_factor'))
+        parser.add_argument(task.option, dest='task', default=task.default,
+                            choices=task.choices)
+        parser.add_argument(CONTROLLER_PARAMETERS['genome_path'].option, dest='genome',
+                            required=True, help='genome file (.npz)')
+        parser.add_argument(mode.option, dest='mode', default=REALTIME, choices=mode.choices)
+        parser.add_argument(seed.option, dest='seed', type=int, default=None)
+        parser.add_argument(factor.option, dest='real_time_factor', type=float,
+                            default=None)
         args = parser.parse_args(argv)
         if not Path(args.genome).is_file():
             raise FileNotFoundError(f'{args.genome}: no such genome file')
-        pairing = 'realtime' if args.mode == 'realtime' else 'exact'
+        pairing = REALTIME if args.mode == REALTIME else 'exact'
         graph = Graph({'sim': sim_command(args.task, args.mode, seed=args.seed,
                                           real_time_factor=args.real_time_factor),
                        'controller': controller_command(args.genome,

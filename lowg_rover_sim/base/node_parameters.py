@@ -10,7 +10,9 @@ values (strings), and the command-line option that sets it, if any. From it come
   the only part that needs ROS);
 - the argparse options of the node's command (:meth:`ParameterSchema.add_options`,
   :meth:`ParameterSchema.overrides`): an option given is the parameter's value at start,
-  and a ``--ros-args -p name:=value`` overrides it;
+  and a ``--ros-args -p name:=value`` overrides it; and back, the command line that
+  starts a node with given values (:meth:`ParameterSchema.command_line`,
+  :meth:`ParameterSchema.ros_arguments`, the graph supervisor's);
 - the Markdown table of ``docs/ros.md`` (:meth:`ParameterSchema.markdown`; a test checks
   that the document holds it).
 
@@ -26,7 +28,7 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass
 import math
-from typing import Any, Iterator
+from typing import Any, Iterator, Mapping
 
 #: the ROS type name of each Python type a parameter may have (rcl_interfaces' names)
 ROS_TYPES = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}
@@ -157,6 +159,37 @@ class ParameterSchema:
         """The parameter values the options of ``args`` give (those given only)."""
         return {p.name: getattr(args, p.name) for p in self.parameters
                 if p.option is not None and getattr(args, p.name, None) is not None}
+
+    def command_line(self, values: Mapping[str, Any]) -> list[str]:
+        """The options that give the parameters ``values`` (name -> value, in that order;
+        None: left out) at start: the inverse of :meth:`overrides`, for a process that
+        starts the node. A bool's option is given where the value is the one it sets (its
+        default needs none). A parameter without an option is a ValueError."""
+        argv = []
+        for name, value in values.items():
+            p = self[name]
+            if value is None:
+                continue
+            if p.option is None:
+                raise ValueError(f'{self.node}: parameter {name} has no command-line option '
+                                 '(set it with --ros-args -p)')
+            if p.type is bool:
+                argv += [p.option] if bool(value) == p.option_value() else []
+            else:
+                argv += [p.option, value if isinstance(value, str) else repr(value)]
+        return argv
+
+    def ros_arguments(self, values: Mapping[str, Any]) -> list[str]:
+        """``-p name:=value`` for each of the parameters ``values`` (name -> value, in that
+        order; None: left out): what follows ``--ros-args`` on a node's command line."""
+        argv = []
+        for name, value in values.items():
+            self[name]  # a name the node does not declare is a KeyError
+            if value is not None:
+                text = str(value).lower() if isinstance(value, bool) else \
+                    value if isinstance(value, str) else repr(value)
+                argv += ['-p', f'{name}:={text}']
+        return argv
 
     # -- the docs ------------------------------------------------------------------------
     def markdown(self) -> str:

@@ -50,6 +50,21 @@ def test_the_sim_options_set_their_parameters_and_nothing_else():
         parse_args(['--task', 'venus'])
 
 
+def test_a_command_line_from_the_schema_parses_back_to_its_values():
+    values = {'task': 'mars', 'mode': 'realtime', 'episode_seed': 7, 'max_steps': 9,
+              'reset_noise_scale': 0.2, 'real_time_factor': 2.5, 'autostart': False}
+    argv = SIM_PARAMETERS.command_line(values)
+    assert argv[:4] == ['--task', 'mars', '--mode', 'realtime'] and argv[-1] == '--no-autostart'
+    assert SIM_PARAMETERS.overrides(parse_args(argv)) == values
+    assert SIM_PARAMETERS.command_line({'autostart': True, 'episode_seed': None}) == []
+    with pytest.raises(ValueError, match='step_count has no command-line option'):
+        SIM_PARAMETERS.command_line({'step_count': 2})
+    assert CONTROLLER_PARAMETERS.ros_arguments({'autostart': True, 'max_tilt_rad': 0.5}) == [
+        '-p', 'autostart:=true', '-p', 'max_tilt_rad:=0.5']
+    with pytest.raises(KeyError):
+        CONTROLLER_PARAMETERS.ros_arguments({'no_such_parameter': 1})
+
+
 def test_the_controller_option_is_genome_path():
     args = controller_parser().parse_args(['--genome', 'best.npz'])
     assert CONTROLLER_PARAMETERS.overrides(args) == {'genome_path': 'best.npz'}
