@@ -7,7 +7,8 @@ the table in ``docs/ros.md``).
 A thin adapter: the episode logic (lockstep, real time, pause, step, reset, watchdog) is
 :class:`lowg_rover_sim.sim_loop.SimLoop`, which has no ROS in it; this node turns
 messages, service calls and timer ticks into its events and publishes what it returns.
-:func:`lowg_rover_sim.base.node_runner.run_node` runs it (signals, teardown).
+:func:`lowg_rover_sim.base.node_runner.run_node` runs it (signals, teardown). The state
+topics' messages are :class:`lowg_rover_sim.sim_publishers.StatePublisher`'s.
 
 Publishes (per control step, reliable, depth 10; stamps are sim time; names relative,
 so that ``--ros-args -r __ns:=/rover_1`` moves them all under ``/rover_1``;
@@ -65,18 +66,13 @@ Modes (``mode``, fixed at start):
   parameter). The sim time on /clock goes back to 0 at each reset: the controller uses
   this to start its own episode.
 """
-import array
 import sys
 
-from builtin_interfaces.msg import Time
-from nav_msgs.msg import Odometry
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import SetBool, Trigger
 
@@ -85,42 +81,19 @@ from lowg_rover_sim.base.ros_parameters import declare
 from lowg_rover_sim.efforts import clamp_to_limits
 from lowg_rover_sim.sim_loop import Publish, REALTIME, SimLoop
 from lowg_rover_sim.sim_parameters import NODE_NAME, SIM_PARAMETERS
+from lowg_rover_sim.sim_publishers import StatePublisher
 from lowg_rover_sim.spec import (
-    ACTUATED_JOINTS,
     answered_stamp,
-    BODY_FRAME,
-    CLOCK_TOPIC,
     COMMAND_TOPIC,
     EPISODE_RESULT_TOPIC,
-    IMU_TOPIC,
-    JOINT_STATES_TOPIC,
-    ODOM_FRAME,
-    ODOM_TOPIC,
     ROBOT_DESCRIPTION_TOPIC,
-    TF_TOPIC,
 )
 from lowg_rover_sim.telemetry import telemetry_from_env
 from lowg_rover_sim.vec_env import make_vec
 
-try:
-    from geometry_msgs.msg import TransformStamped
-    from tf2_msgs.msg import TFMessage
-except ImportError:  # no tf2_msgs outside a ROS install: no live /tf
-    TFMessage = None
-
 __all__ = ['check_command', 'command_stamp', 'NODE_NAME', 'RESULT_LABEL', 'SimNode']
 
 RESULT_LABEL = 'return|length|failure|episode_seed|episode_id'
-
-
-def _time_msg(nanoseconds: int) -> Time:
-    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
-
-
-def _doubles(values) -> array.array:
-    out = array.array('d')
-    out.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
-    return out
 
 
 def command_stamp(msg) -> str | None:
@@ -163,15 +136,7 @@ class SimNode(Node):
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        # No QoS-event waitables on the per-step topics: each one costs every spin.
-        quiet = {'event_callbacks': PublisherEventCallbacks(use_default_callbacks=False)}
-        self._joint_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, qos,
-                                                **quiet)
-        self._imu_pub = self.create_publisher(Imu, IMU_TOPIC, qos, **quiet)
-        self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, qos, **quiet)
-        self._odom_pub = self.create_publisher(Odometry, ODOM_TOPIC, qos, **quiet)
-        self._tf_pub = (self.create_publisher(TFMessage, TF_TOPIC, qos, **quiet)
-                        if TFMessage is not None else None)
+        self._state = StatePublisher(self, qos, publish_odom=bool(start['publish_odom']))
         results = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._result_pub = self.create_publisher(
@@ -189,21 +154,10 @@ class SimNode(Node):
         self.create_service(Trigger, '~/step', self._on_step)
 
         self._result_dim = [MultiArrayDimension(label=RESULT_LABEL, size=5, stride=5)]
-        self._joint_msg = JointState(name=list(ACTUATED_JOINTS))
-        self._imu_msg = Imu()
-        self._imu_msg.header.frame_id = BODY_FRAME
-        self._clock_msg = Clock()
-        self._odom_msg = Odometry(child_frame_id=BODY_FRAME)
-        self._odom_msg.header.frame_id = ODOM_FRAME
-        if TFMessage is not None:
-            transform = TransformStamped(child_frame_id=BODY_FRAME)
-            transform.header.frame_id = ODOM_FRAME
-            self._tf_msg = TFMessage(transforms=[transform])
         # read every step: cached, and refreshed once a parameter change is accepted
-        self._publish_odom = bool(start['publish_odom'])
         self._imu_offset_ns = self._imu_offset(start['imu_stamp_offset_s'])
         self.loop = SimLoop(
-            self.env, mode, listening=self._listening, episode_seed=start['episode_seed'],
+            self.env, mode, listening=self._state.listening, episode_seed=start['episode_seed'],
             max_steps=start['max_steps'], step_count=start['step_count'],
             command_timeout_s=start['command_timeout_s'])
         self.add_post_set_parameters_callback(self._parameters_changed)
@@ -250,7 +204,7 @@ class SimNode(Node):
         loop = self.loop
         for parameter in parameters:
             if parameter.name == 'publish_odom':
-                self._publish_odom = bool(parameter.value)
+                self._state.publish_odom = bool(parameter.value)
             elif parameter.name == 'max_steps':
                 loop.max_steps = int(parameter.value)
             elif parameter.name == 'episode_seed':
@@ -271,11 +225,6 @@ class SimNode(Node):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _listening(self) -> bool:
-        """Lockstep: an observation has its subscribers on /joint_states and /imu."""
-        return bool(self._joint_pub.get_subscription_count() and
-                    self._imu_pub.get_subscription_count())
-
     # -- publishing ----------------------------------------------------------------
     def _publish(self, out: Publish) -> None:
         """Publish what the loop asked for: the state, then an episode's result."""
@@ -291,55 +240,11 @@ class SimNode(Node):
                 f'{out.result.episode_return:.6g}, {out.result.length} steps')
 
     def _publish_state(self):
-        """Publish the current instant: /joint_states and /imu first (what a lockstep
-        controller waits for), then /clock, /odom and /tf, each of these three only
-        while it has a subscriber (a lockstep evaluation does not pay for them). The
-        message objects are made once and refilled (publish() serialises them at
-        once)."""
-        t = telemetry_from_env(self.env, 0, self.loop.efforts)
-        stamp = _time_msg(self.loop.observation_ns)
-        joints, imu = self._joint_msg, self._imu_msg
-        joints.header.stamp = stamp
-        joints.position = _doubles(t.joint_position)
-        joints.velocity = _doubles(t.joint_velocity)
-        joints.effort = _doubles(t.joint_effort)
-        imu.header.stamp = (_time_msg(self.loop.observation_ns + self._imu_offset_ns)
-                            if self._imu_offset_ns else stamp)
-        o = imu.orientation
-        o.x, o.y, o.z, o.w = (float(v) for v in t.imu_orientation_xyzw)
-        g = imu.angular_velocity
-        g.x, g.y, g.z = (float(v) for v in t.imu_angular_velocity)
-        a = imu.linear_acceleration
-        a.x, a.y, a.z = (float(v) for v in t.imu_linear_acceleration)
-        self._joint_pub.publish(joints)
-        self._imu_pub.publish(imu)
-        if self._clock_pub.get_subscription_count():
-            self._clock_msg.clock = stamp
-            self._clock_pub.publish(self._clock_msg)
-        if not self._publish_odom:
-            return
-        odom_wanted = self._odom_pub.get_subscription_count() > 0
-        tf_wanted = self._tf_pub is not None and self._tf_pub.get_subscription_count() > 0
-        if not (odom_wanted or tf_wanted):
-            return
-        odom = self._odom_msg
-        odom.header.stamp = stamp
-        p, q = odom.pose.pose.position, odom.pose.pose.orientation
-        p.x, p.y, p.z = (float(v) for v in t.body_position)
-        q.x, q.y, q.z, q.w = (float(v) for v in t.body_orientation_xyzw)
-        v, w = odom.twist.twist.linear, odom.twist.twist.angular
-        v.x, v.y, v.z = (float(x) for x in t.body_linear_velocity)
-        w.x, w.y, w.z = (float(x) for x in t.body_angular_velocity)
-        if odom_wanted:
-            self._odom_pub.publish(odom)
-        if tf_wanted:
-            tf = self._tf_msg.transforms[0]
-            tf.header.stamp = stamp
-            tf.transform.translation.x = p.x
-            tf.transform.translation.y = p.y
-            tf.transform.translation.z = p.z
-            tf.transform.rotation = q
-            self._tf_pub.publish(self._tf_msg)
+        """Publish the current instant (:class:`lowg_rover_sim.sim_publishers.
+        StatePublisher`: /joint_states and /imu, then /clock, /odom and /tf where they
+        have a subscriber)."""
+        self._state.publish(telemetry_from_env(self.env, 0, self.loop.efforts),
+                            self.loop.observation_ns, self._imu_offset_ns)
 
     # -- events --------------------------------------------------------------------
     def _on_command(self, msg):
