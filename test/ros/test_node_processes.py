@@ -1,6 +1,8 @@
 """The node processes at their boundaries: signals, bad genome files, a silent controller,
 the real-time watchdog and the topics a ROS user sees."""
 import array
+import fcntl
+import os
 from pathlib import Path
 import signal
 import subprocess
@@ -54,6 +56,29 @@ def test_signals_stop_nodes_cleanly(tmp_path, signum, mode):
         assert 'ready' in log, log
 
 
+def _orphaned(shm: Path, names) -> set:
+    """The Fast DDS segments among ``names`` whose owners are all gone: a live participant
+    holds an flock on each segment's ``<name>_el``, so one that can be taken is orphaned.
+    (Segments of other live participants, another test worker's say, are not.)"""
+    orphaned = set()
+    for name in names:
+        if not name.endswith('_el'):
+            continue
+        try:
+            fd = os.open(shm / name, os.O_RDWR)
+        except FileNotFoundError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            pass  # held: its owner lives
+        else:
+            orphaned.add(name)
+        finally:
+            os.close(fd)
+    return orphaned
+
+
 def test_a_killed_node_leaves_no_shared_memory_behind(tmp_path):
     """A node that had to be killed (SIGKILL) leaves Fast DDS segments in /dev/shm; the
     supervisor removes them, so later nodes on this machine do not wait on them."""
@@ -65,11 +90,12 @@ def test_a_killed_node_leaves_no_shared_memory_behind(tmp_path):
     assert graph.wait_ready(30.0), graph.describe()  # the node's own segments exist by now
     created = {p.name for p in shm.glob('fastrtps_*')} - before
     assert created, 'the sim made no shared-memory segment'
+    assert not _orphaned(shm, created)
     graph.processes['sim'].kill()
     graph.processes['sim'].wait(10)
-    assert created <= {p.name for p in shm.glob('fastrtps_*')}  # left behind by the kill
+    assert _orphaned(shm, created), 'the kill left no segment behind'
     assert graph.stop() == {'sim': -signal.SIGKILL}
-    assert not created & {p.name for p in shm.glob('fastrtps_*')}
+    assert not _orphaned(shm, created)
 
 
 def test_controller_bad_genome_file_one_line(tmp_path):
