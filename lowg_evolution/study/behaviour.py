@@ -9,13 +9,18 @@ where it is defined), the fall rate and the verdicts of all its final-test episo
 filmstrip of the best run's first final-test episode (:mod:`lowg_evolution.tools.filmstrip`).
 Runs without gait metrics (made before they existed, or a Gymnasium benchmark) show n/a.
 """
+import os
 from pathlib import Path
+import subprocess
+import sys
 
 import numpy as np
 
 from lowg_evolution.study.markdown import slug
 from lowg_rover_sim.gait import VERDICTS
 
+#: the longest a filmstrip may take (its episode and six frames: seconds, on a loaded machine)
+FILMSTRIP_TIMEOUT_S = 600
 GAIT_COLUMNS = ('fitness', 'speed_mps', 'distance_m', 'cost_of_transport', 'fall_rate',
                 *VERDICTS)
 """results.csv's columns from the run's final-test gait (its summary) and its fitness
@@ -88,14 +93,24 @@ def best_run(runs):
 
 def filmstrip(run, out: Path) -> str | None:
     """Render ``run``'s best genome on its first final-test episode to ``out`` (PNG);
-    None when done, else why it could not be made (no display driver, a benchmark)."""
-    from lowg_evolution.tools.filmstrip import filmstrip_of_run
+    None when done, else why it could not be made (no display driver, a benchmark).
 
+    It renders in a child process (``python -m lowg_evolution.tools.filmstrip``, offscreen
+    through ``MUJOCO_GL``, egl unless set): a GL driver that aborts the process (as GLFW
+    without a display does) then costs the report one picture, not the report."""
+    env = dict(os.environ)
+    env.setdefault('MUJOCO_GL', 'egl')
+    env.setdefault('PYOPENGL_PLATFORM', env['MUJOCO_GL'])
     try:
-        filmstrip_of_run(run.directory, out)
-    except Exception as error:  # noqa: BLE001 - a missing GL driver must not stop a report
-        return f'{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ""}'
-    return None
+        done = subprocess.run([sys.executable, '-m', 'lowg_evolution.tools.filmstrip',
+                               str(run.directory), str(out)], env=env, capture_output=True,
+                              text=True, timeout=FILMSTRIP_TIMEOUT_S, stdin=subprocess.DEVNULL)
+    except (OSError, subprocess.TimeoutExpired) as error:
+        return f'{type(error).__name__}: {error}'
+    if done.returncode == 0:
+        return None
+    lines = [line.strip() for line in done.stderr.splitlines() if line.strip()]
+    return lines[-1] if lines else f'exit status {done.returncode}'
 
 
 def write_filmstrips(page, runs: list) -> None:

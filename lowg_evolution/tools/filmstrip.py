@@ -11,6 +11,7 @@ camera and floor as ``lowg-render`` (``MUJOCO_GL``: egl, or osmesa), and written
 PNG (write then rename).
 """
 import argparse
+import os
 from pathlib import Path
 import sys
 
@@ -19,6 +20,9 @@ import numpy as np
 from lowg_evolution.evaluation import episode_seeds
 from lowg_evolution.run_config import load_run_config
 from lowg_rover_sim.base.atomic_write import AtomicFile
+
+os.environ.setdefault('MUJOCO_GL', 'egl')  # as lowg-render; only before mujoco is imported
+os.environ.setdefault('PYOPENGL_PLATFORM', os.environ['MUJOCO_GL'])
 
 PURPOSE_FINAL = 2
 GAP_PX = 4
