@@ -21,6 +21,8 @@ from lowg_rover_sim.gait import VERDICTS
 
 #: the longest a filmstrip may take (its episode and six frames: seconds, on a loaded machine)
 FILMSTRIP_TIMEOUT_S = 600
+#: the offscreen GL backends a filmstrip renders with in the report's own process
+OFFSCREEN_GL = ('egl', 'osmesa')
 GAIT_COLUMNS = ('fitness', 'speed_mps', 'distance_m', 'cost_of_transport', 'fall_rate',
                 *VERDICTS)
 """results.csv's columns from the run's final-test gait (its summary) and its fitness
@@ -95,12 +97,19 @@ def filmstrip(run, out: Path) -> str | None:
     """Render ``run``'s best genome on its first final-test episode to ``out`` (PNG);
     None when done, else why it could not be made (no display driver, a benchmark).
 
-    It renders in a child process (``python -m lowg_evolution.tools.filmstrip``, offscreen
-    through ``MUJOCO_GL``, egl unless set): a GL driver that aborts the process (as GLFW
-    without a display does) then costs the report one picture, not the report."""
-    env = dict(os.environ)
-    env.setdefault('MUJOCO_GL', 'egl')
-    env.setdefault('PYOPENGL_PLATFORM', env['MUJOCO_GL'])
+    With ``MUJOCO_GL`` egl or osmesa it renders here; otherwise (unset: GLFW, which aborts
+    the process without a display) in a child process with egl, so that a GL driver that
+    aborts costs the report one picture, not the report."""
+    if os.environ.get('MUJOCO_GL') in OFFSCREEN_GL:
+        from lowg_evolution.tools.filmstrip import filmstrip_of_run
+
+        try:
+            filmstrip_of_run(run.directory, out)
+        except Exception as error:  # noqa: BLE001 - a missing GL driver must not stop a report
+            text = str(error).splitlines()[0] if str(error) else ''
+            return f'{type(error).__name__}: {text}'
+        return None
+    env = dict(os.environ, MUJOCO_GL='egl', PYOPENGL_PLATFORM='egl')
     try:
         done = subprocess.run([sys.executable, '-m', 'lowg_evolution.tools.filmstrip',
                                str(run.directory), str(out)], env=env, capture_output=True,

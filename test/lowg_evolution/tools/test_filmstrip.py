@@ -34,30 +34,28 @@ def test_the_strip_is_one_png_of_six_frames(run_dir, tmp_path):
     assert oct(out.stat().st_mode & 0o777) != oct(0o600)
 
 
-def test_a_gl_driver_that_aborts_costs_the_report_one_picture_not_the_report(run_dir, tmp_path,
+def test_without_an_offscreen_mujoco_gl_the_report_renders_in_a_child_with_egl(run_dir,
+                                                                              tmp_path,
                                                                               monkeypatch):
-    """GLFW without a display aborts the process (libc++abi); the report's filmstrip renders
-    in a child process, so the report gets the reason and goes on."""
+    """Unset, or GLFW (which aborts the process without a display: libc++abi), MUJOCO_GL
+    makes the report's filmstrip render in a child process with egl: the report goes on,
+    with the picture where egl works and a one-line reason where it does not."""
     from types import SimpleNamespace
 
     from lowg_evolution.study.behaviour import filmstrip as report_filmstrip
 
-    monkeypatch.setenv('MUJOCO_GL', 'glfw')
-    monkeypatch.setenv('PYOPENGL_PLATFORM', 'glfw')
     monkeypatch.delenv('DISPLAY', raising=False)
     monkeypatch.delenv('WAYLAND_DISPLAY', raising=False)
-    why = report_filmstrip(SimpleNamespace(directory=run_dir), tmp_path / 'strip.png')
-    assert why and '\n' not in why, why
-    assert not (tmp_path / 'strip.png').exists()
-
-
-@pytest.mark.skipif(render.gl_error() is not None, reason='no offscreen OpenGL here')
-def test_the_report_filmstrip_is_made_without_mujoco_gl(run_dir, tmp_path, monkeypatch):
-    from types import SimpleNamespace
-
-    from lowg_evolution.study.behaviour import filmstrip as report_filmstrip
-
-    monkeypatch.delenv('MUJOCO_GL', raising=False)
-    monkeypatch.delenv('PYOPENGL_PLATFORM', raising=False)
-    assert report_filmstrip(SimpleNamespace(directory=run_dir), tmp_path / 'strip.png') is None
-    assert iio.imread(tmp_path / 'strip.png').shape[0] == 150
+    for value in (None, 'glfw'):
+        if value is None:
+            monkeypatch.delenv('MUJOCO_GL', raising=False)
+        else:
+            monkeypatch.setenv('MUJOCO_GL', value)
+        out = tmp_path / f'strip-{value}.png'
+        why = report_filmstrip(SimpleNamespace(directory=run_dir), out)
+        if render.probe_backend('egl') is None:
+            assert why is None, why
+            assert iio.imread(out).shape[0] == 150
+        else:
+            assert why and '\n' not in why, why
+            assert not out.exists()
