@@ -32,6 +32,7 @@ the directory may hold, what a resume reads and repairs, and ``provenance.json``
 :mod:`lowg_evolution.run_dir`.
 """
 from dataclasses import dataclass
+import gc
 from pathlib import Path
 import time
 
@@ -135,7 +136,7 @@ class Evolution:
                 state.generation += 1
                 self._save_generation(state, best_genome, best_fitness)
                 if retest_best != '' or generation + 1 == cfg.generations or generation % 10 == 0:
-                    self.run_dir.plot(state.rows)
+                    self._plot(state.rows)
                 if should_stop is not None and should_stop():
                     raise KeyboardInterrupt
                 if bar is not None:
@@ -145,7 +146,7 @@ class Evolution:
             if bar is not None:
                 bar.close()
             best_genome, best_fitness = self.optimizer.best
-            self.run_dir.plot(state.rows)
+            self._plot(state.rows)
             final = self.final_test(evaluator, best_genome)
         finally:
             evaluator.close()
@@ -153,6 +154,18 @@ class Evolution:
                          state.stopped)
 
     # -- the steps of run() ----------------------------------------------------------------
+    def _plot(self, rows: list[dict]) -> None:
+        """fitness.png, as a stretch where a SIGINT handler defers (``saving``): matplotlib
+        leaves weakref callbacks and finalizers, and a KeyboardInterrupt raised in one of
+        them is printed ("Exception ignored in ...") instead of stopping the run. Its
+        garbage is collected here, inside the stretch, not later at a random moment."""
+        self.saving = True
+        try:
+            self.run_dir.plot(rows)
+            gc.collect()
+        finally:
+            self.saving = False
+
     def _starting_state(self) -> RunState:
         """A new run's state, or the checkpoint's (the optimizer's state is loaded
         already); a resume first repairs the files the checkpoint rebuilds."""

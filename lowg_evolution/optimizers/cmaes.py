@@ -10,7 +10,6 @@ import dataclasses
 import json
 import warnings
 
-import cma
 import numpy as np
 
 from lowg_rover_sim.base.typed_config import check_types
@@ -114,7 +113,11 @@ class CMAES(Optimizer):
     def _randn(self, lam: int, n: int) -> np.ndarray:
         return self._rng.standard_normal((lam, n))
 
-    def _new_es(self) -> cma.CMAEvolutionStrategy:
+    def _new_es(self):
+        """A new ``cma.CMAEvolutionStrategy`` (pycma is imported here: it brings scipy.stats,
+        a second of every process's start that runs no CMA-ES)."""
+        import cma
+
         options = {
             'popsize': self.population,
             'seed': np.nan,
