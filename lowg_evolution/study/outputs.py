@@ -42,7 +42,7 @@ def check_outputs(study) -> None:
             if value not in known:
                 raise ConfigError(f'{where}: order: unknown {by} {value!r}; expected some '
                                  f'of {", ".join(known)}')
-        _check_once(where, 'order lists a value', order, order)
+        check_once(where, 'order lists a value', order, order)
         matched = [r for r in runs if matches(r.labels, claim.where)]
         present = {r.labels[by] for r in matched}
         absent = [v for v in order if v not in present]
@@ -68,9 +68,10 @@ def where_text(where) -> str:
     return ', '.join(f'{k}={v}' for k, v in (where or {}).items()) or 'every run'
 
 
-def _check_once(where: str, what: str, items: list, shown) -> None:
-    """Refuse ``items`` that hold a value twice (``shown``: as the file wrote it)."""
-    if len(set(items)) != len(items):
+def check_once(where: str, what: str, items: list, shown) -> None:
+    """Refuse ``items`` that hold a value twice (``shown``: as the file wrote it); values
+    are told apart by their repr, so unhashable ones (a grid's lists) are checked too."""
+    if len(set(map(repr, items))) != len(items):
         raise ConfigError(f'{where}: {what} twice: {shown!r}')
 
 
@@ -82,7 +83,7 @@ def _check_fields(where: str, key: str, value, fields: list[str]) -> None:
         if name not in fields:
             raise ConfigError(f'{where}: {key}: unknown field {name!r}; a run of this study has '
                              f'{", ".join(fields)}')
-    _check_once(where, f'{key} lists a field', names, value)
+    check_once(where, f'{key} lists a field', names, value)
 
 
 def _check_where(where: str, condition, fields: list[str], runs: list) -> None:

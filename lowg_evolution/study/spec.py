@@ -42,7 +42,7 @@ import re
 from lowg_evolution.optimizers import _REGISTRY as OPTIMIZER_REGISTRY
 from lowg_evolution.optimizers.base import build_hyper
 from lowg_evolution.run_config import ALGOS, ARCHS, RunConfig
-from lowg_evolution.study.outputs import check_outputs, matches, where_text
+from lowg_evolution.study.outputs import check_once, check_outputs, matches, where_text
 from lowg_evolution.study.schema import AXES, Comparison, StudyFile, Table
 from lowg_rover_sim.base.typed_config import ConfigError, from_mapping, read_yaml
 from lowg_rover_sim.config import DEFAULT_EPISODE_STEPS
@@ -120,8 +120,7 @@ def _check_list(where: str, key: str, values, allowed=None, kind=str) -> list:
         if allowed is not None and value not in allowed:
             raise ConfigError(f'{where}: unknown {key[:-1]} {value!r} in {key}; expected one '
                              f'of {", ".join(map(str, allowed))}')
-    if len(set(map(repr, values))) != len(values):
-        raise ConfigError(f'{where}: {key} lists a value twice: {values!r}')
+    check_once(where, f'{key} lists a value', values, values)
     return list(values)
 
 
