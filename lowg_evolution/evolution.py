@@ -100,6 +100,7 @@ class Evolution:
                 steps=cfg.steps))
         self.optimizer = self._make_optimizer()  # refuses bad hyperparameters before any work
         self.saving = False  # True while a generation's files are written: see run()
+        self._plotted = -1  # how many history rows fitness.png shows
         self.run_dir = RunDirectory(self.out_dir, config, self.policy, self.task_record)
         self.resume_from = self.run_dir.prepare(resume, force, self.optimizer)
 
@@ -146,7 +147,8 @@ class Evolution:
             if bar is not None:
                 bar.close()
             best_genome, best_fitness = self.optimizer.best
-            self._plot(state.rows)
+            if self._plotted != len(state.rows):  # the loop's last generation plotted it
+                self._plot(state.rows)
             final = self.final_test(evaluator, best_genome)
         finally:
             evaluator.close()
@@ -162,6 +164,7 @@ class Evolution:
         self.saving = True
         try:
             self.run_dir.plot(rows)
+            self._plotted = len(rows)
             gc.collect()
         finally:
             self.saving = False

@@ -6,9 +6,10 @@ syntax trees (docstrings left out, they may cite a name).
 - the episode length 1000 only as ``config.DEFAULT_EPISODE_STEPS`` (the other int 1000 is
   CMA-ES' genome size above which it goes diagonal, another quantity);
 - no literal tuple, list, set or dict lists two world names, two architectures or three
-  optimizers but the registries themselves (``policy.ARCHITECTURES``,
-  ``optimizers._REGISTRY``); pairs of optimizers that say which ones re-test their centre
-  (``study/spec.py``) are a property of those algorithms, not the list of names.
+  optimizers but the architectures' registry (``policy.ARCHITECTURES``); the optimizers'
+  (``optimizers._OPTIMIZERS``) lists classes, and each name is written once, as its
+  class's ``name`` (and the default's, ``optimizers.DEFAULT_OPTIMIZER``): what an
+  algorithm re-tests is its class's property (``holds_population``), not a list of names.
 """
 import ast
 from pathlib import Path
@@ -46,7 +47,7 @@ def _strings(nodes):
 def test_defaults_and_name_lists_are_written_once():
     worlds = set(world_names()) | set(variant_names())
     found = {'moon': [], 'other worlds': [], '1000': [], 'worlds': [], 'archs': [],
-             'algos': []}
+             'algos': [], 'algo names': []}
     for where, line, kind, value in _code_constants_and_collections():
         at = f'{where}:{line}'
         if kind == 'constant':
@@ -56,6 +57,8 @@ def test_defaults_and_name_lists_are_written_once():
                 found['other worlds'].append(at)
             elif type(value) is int and value == 1000:
                 found['1000'].append(where)
+            elif isinstance(value, str) and value in optimizers.names():
+                found['algo names'].append((value, where))
             continue
         if len(value & worlds) >= 2:
             found['worlds'].append(at)
@@ -68,4 +71,7 @@ def test_defaults_and_name_lists_are_written_once():
     assert sorted(found['1000']) == ['lowg_evolution/optimizers/cmaes.py',
                                      'lowg_rover_sim/config.py'], found
     assert found['archs'] == ['lowg_snn_controller/policy.py'], found
-    assert found['algos'] == ['lowg_evolution/optimizers/__init__.py'], found
+    assert found['algos'] == [], found
+    assert sorted(found['algo names']) == sorted(
+        [(name, f'lowg_evolution/optimizers/{name}.py') for name in optimizers.names()]
+        + [(optimizers.DEFAULT_OPTIMIZER, 'lowg_evolution/optimizers/__init__.py')]), found

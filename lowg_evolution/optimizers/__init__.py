@@ -7,11 +7,12 @@
 * ``'de'``: Differential Evolution, Algorithm 3 (``de.DE``).
 * ``'cmaes'``: pycma CMA-ES, not in the thesis (``cmaes.CMAES``).
 
-The registry is one table (``_REGISTRY``: name -> (optimizer class, hyperparameter
-dataclass)); a new optimizer is one module (an :class:`Optimizer` subclass and its frozen
-hyperparameter dataclass, each field with its default and docstring) plus one entry
-there, or :func:`register` from outside the package. Every list of optimizer names (the
-run config's ``algo``, ``lowg-evolve --algo``, the studies) reads :func:`names`.
+The registry is one table (``_OPTIMIZERS``: (optimizer class, hyperparameter dataclass)
+pairs, keyed in ``_REGISTRY`` by the class's ``name``); a new optimizer is one module
+(an :class:`Optimizer` subclass and its frozen hyperparameter dataclass, each field with
+its default and docstring) plus one entry there, or :func:`register` from outside the
+package. Every list of optimizer names (the run config's ``algo``, ``lowg-evolve --algo``,
+the studies) reads :func:`names`.
 
 Defaults are the thesis' choices (section 4.3, appendix A). The protocol (ask / tell /
 known_fitness / current / set_current_fitness / best / state_dict) is described in
@@ -39,12 +40,15 @@ from .de import DE, DEHyper
 from .ga import GA, GAHyper
 from .nes import NES, NESHyper
 
+#: each optimizer class and its hyperparameter dataclass; the class's ``name`` is its key
+_OPTIMIZERS: tuple[tuple[type[Optimizer], type], ...] = (
+    (GA, GAHyper),
+    (NES, NESHyper),
+    (DE, DEHyper),
+    (CMAES, CMAESHyper),
+)
 _REGISTRY: dict[str, tuple[type[Optimizer], type]] = {
-    'ga': (GA, GAHyper),
-    'nes': (NES, NESHyper),
-    'de': (DE, DEHyper),
-    'cmaes': (CMAES, CMAESHyper),
-}
+    cls.name: (cls, hyper) for cls, hyper in _OPTIMIZERS}
 
 DEFAULT_OPTIMIZER = 'de'
 """The optimizer of a run that names none (thesis 4.4's best on the low-g worlds)."""
@@ -63,10 +67,17 @@ def hyper_class(name: str) -> type:
     return _REGISTRY[name][1]
 
 
-def register(name: str, cls: type[Optimizer], hyper_cls: type) -> None:
-    """Add optimizer ``name``: an :class:`Optimizer` subclass (its ``name`` attribute
-    ``name``) and its frozen hyperparameter dataclass (``check(dim, population)`` method).
-    What an entry of ``_REGISTRY`` does, for optimizers that live outside this package."""
+def optimizer_class(name: str) -> type[Optimizer]:
+    """The :class:`Optimizer` subclass of optimizer ``name`` (ConfigError if unknown)."""
+    hyper_class(name)
+    return _REGISTRY[name][0]
+
+
+def register(cls: type[Optimizer], hyper_cls: type) -> None:
+    """Add an :class:`Optimizer` subclass, under its ``name`` attribute, with its frozen
+    hyperparameter dataclass (``check(dim, population)`` method). What an entry of
+    ``_OPTIMIZERS`` does, for optimizers that live outside this package."""
+    name = cls.name
     if name in _REGISTRY and _REGISTRY[name] != (cls, hyper_cls):
         raise ValueError(f'optimizer {name!r} is registered already')
     _REGISTRY[name] = (cls, hyper_cls)

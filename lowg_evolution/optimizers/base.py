@@ -175,6 +175,16 @@ class Optimizer:
     """
 
     name: ClassVar[str] = ''
+    holds_population: ClassVar[bool] = True
+    """True: ``current()`` is the population, re-tested at each epoch's end (GA, DE);
+    False: it is a centre the generation's samples never evaluate, re-tested every
+    generation (NES, CMA-ES). What a study's time estimate counts."""
+
+    @classmethod
+    def new_per_generation(cls, population: int, hyper: Any) -> int:
+        """How many of a generation's ``population`` individuals are evaluated anew (the
+        rest carry their fitness over); ``hyper`` the checked hyperparameters."""
+        return population
 
     def __init__(self, dim: int, population: int, hyper: Any, seed: int | None) -> None:
         self.dim = int(dim)

@@ -96,6 +96,7 @@ class CMAES(Optimizer):
     '''
 
     name = 'cmaes'
+    holds_population = False
 
     def __init__(self, dim, population, hyper: CMAESHyper, seed, initial_population=None):
         super().__init__(dim, population, hyper, seed)

@@ -129,6 +129,10 @@ class GA(Optimizer):
 
     name = 'ga'
 
+    @classmethod
+    def new_per_generation(cls, population: int, hyper: GAHyper) -> int:
+        return max(1, population - hyper.elites)
+
     def __init__(self, dim, population, hyper: GAHyper, seed, initial_population=None):
         super().__init__(dim, population, hyper, seed)
         if initial_population is None:

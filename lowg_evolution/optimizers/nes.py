@@ -107,6 +107,7 @@ class NES(Optimizer):
     """
 
     name = 'nes'
+    holds_population = False
 
     def __init__(self, dim, population, hyper: NESHyper, seed, initial_population=None):
         super().__init__(dim, population, hyper, seed)

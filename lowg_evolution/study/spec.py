@@ -40,6 +40,7 @@ from pathlib import Path
 import re
 
 from lowg_evolution.optimizers import _REGISTRY as OPTIMIZER_REGISTRY
+from lowg_evolution.optimizers import optimizer_class
 from lowg_evolution.optimizers.base import build_hyper
 from lowg_evolution.run_config import ALGOS, ARCHS, RunConfig
 from lowg_evolution.study.outputs import check_once, check_outputs, matches, where_text
@@ -82,27 +83,28 @@ class RunSpec:
         return self.name.rsplit('-s', 1)[0]
 
     def new_per_generation(self) -> int:
-        """Individuals evaluated anew each generation: GA all but its elites, the others
-        their whole population (NES, CMA-ES: their samples)."""
+        """Individuals evaluated anew each generation (the optimizer's
+        ``new_per_generation``: GA all but its elites, the others their whole population,
+        NES and CMA-ES their samples)."""
         c = self.config
-        if self.algo == 'ga':
-            return max(1, c['population'] - int(c['hyper'].get('elites', 1)))
-        return c['population']
+        hyper = build_hyper(OPTIMIZER_REGISTRY[self.algo][1], self.algo, c['hyper'])
+        return optimizer_class(self.algo).new_per_generation(c['population'], hyper)
 
     def budget_steps(self, generations: int | None = None, final: bool = True) -> int:
         """Upper bound of the env steps (episodes x step cap) of the run's first
         ``generations`` (default: all) and, with ``final``, its final test: the unit of the
-        time estimate. GA evaluates all but its elites anew; DE every trial; NES its
-        samples and its centre on ``retest_episodes``; GA and DE re-test the population
-        every epoch."""
+        time estimate. GA evaluates all but its elites anew; DE every trial; NES and CMA-ES
+        their samples and their centre on ``retest_episodes`` (``holds_population``
+        False); GA and DE re-test the population every epoch."""
         c = self.config
         generations = c['generations'] if generations is None else generations
         population = c['population']
         per_generation = self.new_per_generation() * c['episodes']
-        if self.algo in ('nes', 'cmaes'):
+        holds_population = optimizer_class(self.algo).holds_population
+        if not holds_population:
             per_generation += c['retest_episodes']
         retests = (generations // c['epoch']) * population * c['retest_episodes'] \
-            if self.algo in ('ga', 'de') else 0
+            if holds_population else 0
         episodes = generations * per_generation + retests + (c['final_episodes'] if final else 0)
         return int(episodes * (c['steps'] or DEFAULT_EPISODE_STEPS))
 

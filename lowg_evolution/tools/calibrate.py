@@ -1,7 +1,7 @@
 """Measure a fitness regime: the landscape the random initial populations see.
 
 ``python -m lowg_evolution.tools.calibrate --fitness thesis [--tasks mars moon ceres]
-[--archs snn rnn mlp] [--genomes 24] [--episodes 2] [--json]``
+[--archs snn rnn mlp] [--genomes 24] [--episodes 2] [--controller KEY=VALUE] [--json]``
 
 The thesis describes its landscape, not its constants (4.5.2, Figs 26 and 31): the random
 initial populations of every architecture score negative on Mars, the Moon and Ceres,
@@ -36,6 +36,7 @@ from lowg_rover_sim.task_definition import check, TaskDefinition
 from lowg_rover_sim.tasks import make_task
 from lowg_rover_sim.vec_env import make_vec
 from lowg_snn_controller import make_policy
+from lowg_snn_controller.config import effective_config
 from lowg_snn_controller.policy import ARCHITECTURES
 
 ARCHS = tuple(ARCHITECTURES)
@@ -72,9 +73,10 @@ def zero_command(definition, seeds: np.ndarray, steps: int | None) -> dict:
 
 
 def random_population(definition, arch: str, genomes: int, seeds: np.ndarray, seed: int,
-                      steps: int | None, threads: int | None) -> dict:
+                      steps: int | None, threads: int | None,
+                      controller: dict | None = None) -> dict:
     task = make_task(definition)
-    policy = make_policy(arch, task.obs_dim, task.act_dim, {})
+    policy = make_policy(arch, task.obs_dim, task.act_dim, controller or {})
     population = policy.init_genomes(np.random.default_rng([seed, 7]), genomes)
     evaluator = BatchEvaluator(definition, policy, threads=threads, steps=steps)
     try:
@@ -99,6 +101,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='reward override over the regime; repeatable')
     p.add_argument('--rover', metavar='KEY=VALUE', action='append', default=[],
                    help='rover physics override over the regime; repeatable')
+    p.add_argument('--controller', metavar='KEY=VALUE', action='append', default=[],
+                   help='controller override (config/controllers.yaml layout, dotted: '
+                   'common.weight_init_scale=3); repeatable')
     p.add_argument('--tasks', nargs='+', default=low_gravity_worlds(),
                    choices=rover_task_names())
     p.add_argument('--archs', nargs='+', default=list(ARCHS), choices=ARCHS)
@@ -121,9 +126,14 @@ def main(argv=None) -> int:
     regimes = load_fitness_regimes()
     if args.fitness not in regimes:
         raise UserError(f'--fitness {args.fitness!r}: expected one of {", ".join(regimes)}')
+    controller = key_values(args.controller, '--controller')
+    try:
+        effective_config(controller)
+    except ValueError as error:
+        raise UserError(f'--controller: {error}') from None
     seeds = episode_seeds(args.seed, 0, args.episodes, 0)
     figures = {'fitness': args.fitness, 'genomes': args.genomes, 'episodes': args.episodes,
-               'seed': args.seed, 'tasks': {}}
+               'seed': args.seed, 'controller': controller, 'tasks': {}}
     print(f'fitness regime {args.fitness!r}: {args.genomes} random genomes per architecture, '
           f'{args.episodes} episodes each (seed {args.seed})')
     print(f'{"task":<24} {"arch":<5} {"median":>9} {"q25":>9} {"q75":>9} {"best":>9} '
@@ -135,7 +145,8 @@ def main(argv=None) -> int:
         row = figures['tasks'][task] = {}
         for arch in args.archs:
             r = row[arch] = random_population(definition, arch, args.genomes, seeds,
-                                              args.seed, args.steps, args.threads)
+                                              args.seed, args.steps, args.threads,
+                                              controller)
             verdicts = ', '.join(f'{k} {v}' for k, v in r['verdicts'].items() if v)
             print(f'{task:<24} {arch:<5} {r["median"]:>9.1f} {r["q25"]:>9.1f} '
                   f'{r["q75"]:>9.1f} {r["best"]:>9.1f} {r["positive"]:>4}/{r["genomes"]:<4}  '

@@ -7,7 +7,7 @@ alone), with nothing else changed:
 - a world: one line in the copy's ``config/worlds.yaml`` (``titan``, 1.35 m/s^2);
 - an optimizer: one file (``lowg_evolution/optimizers/hill.py``: a hill climber, an
   ``Optimizer`` subclass and its hyperparameter dataclass) plus one entry in the
-  registry table (``_REGISTRY`` in ``lowg_evolution/optimizers/__init__.py``: its line
+  registry table (``_OPTIMIZERS`` in ``lowg_evolution/optimizers/__init__.py``: its line
   and the import of its two classes);
 - a neuron model: one file (``lowg_snn_controller/quadratic_neuron.py``: a
   ``NeuronModel`` subclass and its settings dataclass) plus one entry in
@@ -172,8 +172,7 @@ def extended(tmp_path_factory) -> Path:
                     '  titan: {gravity_mps2: 1.35}\n')
     (root / 'lowg_evolution' / 'optimizers' / 'hill.py').write_text(HILL)
     _add_line_after(root / 'lowg_evolution' / 'optimizers' / '__init__.py',
-                    "    'cmaes': (CMAES, CMAESHyper),\n",
-                    "    'hill': (Hill, HillHyper),\n")
+                    '    (CMAES, CMAESHyper),\n', '    (Hill, HillHyper),\n')
     _add_line_after(root / 'lowg_evolution' / 'optimizers' / '__init__.py',
                     'from .ga import GA, GAHyper\n', 'from .hill import Hill, HillHyper\n')
     (root / 'lowg_snn_controller' / 'quadratic_neuron.py').write_text(QUADRATIC)

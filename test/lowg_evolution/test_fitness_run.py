@@ -96,3 +96,23 @@ def test_the_calibration_command_measures_a_regime(capsys):
     assert moon['rnn']['genomes'] == 3 and moon['rnn']['median'] < 0
     assert moon['zero_command']['verdict'] == 'falls'  # no passive stiffness: it collapses
     assert moon['zero_command']['median'] < 0          # and a fall costs
+
+
+def test_the_calibration_takes_controller_overrides(capsys):
+    """The random SNN of the default weight scale is silent (it scores what a zero command
+    scores); at three times the scale it acts, and scores otherwise."""
+    def snn(*flags):
+        assert calibrate_main(['--fitness', 'thesis', '--tasks', 'moon', '--archs', 'snn',
+                               '--genomes', '3', '--episodes', '1', '--steps', '150',
+                               '--threads', '1', '--json', *flags]) == 0
+        return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+
+    silent = snn()['tasks']['moon']
+    acting = snn('--controller', 'common.weight_init_scale=3')
+    assert silent['snn']['median'] == silent['zero_command']['median']
+    assert acting['controller'] == {'common': {'weight_init_scale': 3}}
+    assert acting['tasks']['moon']['snn']['median'] != silent['snn']['median']
+    assert calibrate_main(['--archs', 'snn', '--controller', 'snn.colour=3']) == 2
+    out, err = capsys.readouterr()
+    assert not out and err.count('\n') == 1
+    assert "--controller: unknown key 'snn.colour'" in err

@@ -83,6 +83,21 @@ def test_the_thesis_grid_and_products():
     assert all(r.config['generations'] == r.config['epoch'] == 100 for r in timing)
 
 
+def test_the_time_estimate_counts_what_each_algorithm_evaluates(tmp_path):
+    """The env steps a run may take (the time estimate's unit): GA evaluates all but its
+    elites anew, DE every trial; both re-test the population at each epoch's end. NES and
+    CMA-ES evaluate their samples and re-test their centre every generation."""
+    data = {**TINY, 'archs': ['snn'], 'algos': ['ga', 'de', 'nes', 'cmaes'], 'seeds': [0],
+            'hyper': {'ga': {'elites': 2}, 'de': {'couples': 1}}, 'comparisons': []}
+    runs = {r.algo: r for r in load_study(study_file(tmp_path, data)).runs('smoke')}
+    # 4 generations of 6, 1 episode each, epochs of 2, 1 re-test episode, 8 final, 60 steps
+    epochs = 2 * 6 * 1
+    assert {a: r.budget_steps() // 60 for a, r in runs.items()} == {
+        'ga': 4 * (6 - 2) + epochs + 8, 'de': 4 * 6 + epochs + 8,
+        'nes': 4 * (6 + 1) + 8, 'cmaes': 4 * (6 + 1) + 8}
+    assert runs['ga'].budget_steps(generations=2, final=False) == (2 * 4 + 6) * 60
+
+
 def test_run_then_report(finished):
     path, out, run = finished
     assert '4 runs' in run.stdout and '2 at a time with 1 physics thread(s)' in run.stdout

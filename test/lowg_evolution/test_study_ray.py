@@ -31,8 +31,8 @@ def lowg_study(*args) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope='module')
 def tiny(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp('study_ray') / 'tiny.yaml'
-    path.write_text(yaml.safe_dump(TINY, sort_keys=False))
+    path = tmp_path_factory.mktemp('study_ray') / 'tiny.yaml'  # one seed: two runs at a time
+    path.write_text(yaml.safe_dump({**TINY, 'seeds': [0]}, sort_keys=False))
     return path
 
 
@@ -46,10 +46,10 @@ def test_ray_local_gives_the_results_of_a_run_without_ray(tiny):
         assert report.returncode == 0, report.stderr
     assert 'ray: 1 node(s), 2 CPUs' in run.stdout
     results = (on_ray / 'results.csv').read_bytes()
-    assert results.count(b'\n') == 5 and b',done,' in results
+    assert results.count(b'\n') == 3 and results.count(b',done,') == 2
     assert results == (local / 'results.csv').read_bytes()
     again = lowg_study('run', tiny, '--preset', 'smoke', '--out', on_ray, '--ray', 'local')
-    assert again.returncode == 0 and '4 runs, 4 done, 0 to run' in again.stdout, again.stderr
+    assert again.returncode == 0 and '2 runs, 2 done, 0 to run' in again.stdout, again.stderr
     assert 'ray:' not in again.stdout  # nothing to run: no Ray started
 
 
