@@ -37,6 +37,9 @@ from lowg_snn_controller.controller_parameters import NODE_NAME as CONTROLLER
 class GraphClient:
     """Episodes on a running sim + controller graph (see the module docstring)."""
 
+    RESEND_S = 1.0
+    """Seconds :meth:`wait_for_graph` waits for a reply before it asks again."""
+
     def __init__(self, *, timeout_s: float = 10.0, node_name: str = 'lowg_evolution',
                  describe=None, namespace: str = ''):
         from rcl_interfaces.srv import SetParameters
@@ -89,7 +92,13 @@ class GraphClient:
                            (f'; graph:\n{state}' if state else ''))
 
     def wait_for_graph(self, timeout_s: float | None = None, alive=lambda: True) -> None:
-        """Wait until the sim and controller services answer (their nodes are up)."""
+        """Wait until the sim and controller services answer (their nodes are up).
+
+        A parameter service is asked an empty request, sent again every
+        ``RESEND_S`` without a reply: DDS can lose the reply to a request sent just after
+        a service was discovered, before the service's reply writer has matched this
+        client's reply reader (ros2/rmw_connextdds#132 describes the race). The empty
+        request changes nothing; the episodes' own requests are not repeated."""
         deadline = time.monotonic() + (timeout_s or self.timeout_s)
         for client, name in ((self._set_sim, self.sim), (self._reset, self.sim),
                              (self._set_controller, self.controller)):
@@ -99,6 +108,18 @@ class GraphClient:
                 if not alive():
                     raise GraphError(f'a node of the graph exited:\n{self._describe()}')
                 self._executor.spin_once(timeout_sec=0.05)
+        for client, name in ((self._set_sim, self.sim), (self._set_controller, self.controller)):
+            while True:
+                future = client.call_async(self._SetParameters.Request())
+                self._executor.spin_until_future_complete(
+                    future, timeout_sec=max(0.0, min(self.RESEND_S, deadline - time.monotonic())))
+                if future.done():
+                    break
+                client.remove_pending_request(future)
+                if time.monotonic() > deadline:
+                    self._fail(f'no answer from {name}/set_parameters')
+                if not alive():
+                    raise GraphError(f'a node of the graph exited:\n{self._describe()}')
 
     def _call(self, client, request, what: str):
         future = client.call_async(request)

@@ -4,6 +4,7 @@ values, as its ``list_parameters``, ``describe_parameters`` and ``get_parameters
 services answer them to another process."""
 import subprocess
 import sys
+import time
 
 import pytest
 from ros_helpers import Probe, snn_policy, wait_until, write_genome
@@ -17,13 +18,26 @@ pytestmark = pytest.mark.ros
 ROS_OWN = {'use_sim_time', 'start_type_description_service'}
 
 
-def _call(probe, service_type, name, request, timeout_s=30.0):
+def _call(probe, service_type, name, request, timeout_s=30.0, resend_s=2.0):
+    """The answer of ``name``. These requests only read, so one is sent again every
+    ``resend_s`` without an answer: DDS can lose the reply to a request sent just after
+    the service was discovered (its reply writer has not yet matched the client's reply
+    reader; ros2/rmw_connextdds#132 describes it), and it did here once, on a loaded
+    2-core machine (2026-12-24)."""
     client = probe.node.create_client(service_type, name)
     try:
         wait_until(lambda: client.service_is_ready(), timeout_s, probe.spin, name)
-        future = client.call_async(request)
-        wait_until(future.done, timeout_s, probe.spin, f'{name} to answer')
-        return future.result()
+        deadline = time.monotonic() + timeout_s
+        while True:
+            future = client.call_async(request)
+            try:
+                wait_until(future.done, min(resend_s, deadline - time.monotonic()),
+                           probe.spin, f'{name} to answer')
+                return future.result()
+            except AssertionError:
+                client.remove_pending_request(future)
+                if time.monotonic() >= deadline:
+                    raise
     finally:
         probe.node.destroy_client(client)
 

@@ -137,11 +137,12 @@ def test_silent_controller_is_a_clear_timeout(tmp_path):
 def test_graph_evaluator_stalled_controller_times_out(tmp_path):
     policy = snn_policy()
     genome = policy.init_genomes(np.random.default_rng(1), 1)
-    evaluator = GraphEvaluator(TASK, policy, steps=20, timeout_s=2.0)
+    # 5 s: a loaded 2-core machine once took over 2 s for an answer (2026-12-24)
+    evaluator = GraphEvaluator(TASK, policy, steps=20, timeout_s=5.0)
     try:
         assert evaluator.evaluate(genome, [5]).lengths[0, 0] == 20
         evaluator.graph.processes['controller'].send_signal(signal.SIGSTOP)
-        with pytest.raises(TimeoutError, match='within 2 s'):
+        with pytest.raises(TimeoutError, match='within 5 s'):
             evaluator.evaluate(genome, [5])
     finally:
         codes = evaluator.close()
