@@ -122,7 +122,10 @@ def pytest_collection_modifyitems(config, items):
         if stale:
             raise pytest.UsageError(f'test/conftest.py SLOW names tests or fixtures that do not '
                                     f'exist (renamed?): {", ".join(stale)}')
-    if getattr(config.option, 'dist', 'no') == 'loadgroup':
+    # a pytest-xdist worker runs with dist 'no' and its own flag loadgroup (xdist.remote.
+    # setup_config); the workers' markers are the ones the schedule reads
+    if getattr(config.option, 'loadgroup', False) \
+            or getattr(config.option, 'dist', 'no') == 'loadgroup':
         _schedule_by_file(items)
 
 
