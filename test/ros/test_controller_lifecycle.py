@@ -483,6 +483,10 @@ def test_a_fall_in_the_realtime_sim_triggers_the_stop(tmp_path):
     held = [c for t, c in commands if t > stop_seen + 0.1]
     assert len(held) > 0.3 * CONTROL_HZ * 1.8  # (30%: the machine is shared and loaded)
     # most are the damping of joint velocities the probe saw too (a policy's output would
-    # match none). Not all: in 2 of 6 quiet runs 47-56 of 75 matched (2026-12-24; the
-    # others damp velocities the probe did not see, cause not found)
-    assert sum(c.tobytes() in safe_commands and c.any() for c in held) > len(held) / 2
+    # match none). Not always all: in 2 of 6 runs one afternoon 47-56 of 75 matched; that
+    # evening all did in each of 6 (3 alone, 3 beside three busy processes; 2026-12-24)
+    matched = sum(c.tobytes() in safe_commands and c.any() for c in held)
+    zeros = sum(not c.any() for c in held)  # no fresh joint state: the safe command is 0
+    assert matched > len(held) / 2, (f'{matched} of {len(held)} held commands damp a joint '
+                                     f'state the probe saw, {zeros} are zero, '
+                                     f'{len(held) - matched - zeros} damp none it saw')
