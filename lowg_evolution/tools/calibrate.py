@@ -13,7 +13,8 @@ each on the same ``--episodes`` episodes as generation 0 of a run with ``--seed`
 prints per world and architecture the median fitness, its quartiles, how many genomes
 score positive, and the gait verdict most of their episodes got; then, per world, the
 return of a zero command (every effort 0) on the same episodes: what standing still
-scores. The last line is JSON with ``--json``.
+scores; then whether the three points of the thesis' landscape hold there
+(:func:`thesis_landscape`). The last line is JSON with ``--json``.
 """
 import argparse
 import json
@@ -93,6 +94,24 @@ def random_population(definition, arch: str, genomes: int, seeds: np.ndarray, se
             'mean_action_sq': summary['mean_action_sq']['median']}
 
 
+def thesis_landscape(row: dict, archs) -> dict:
+    """The three points of the thesis' landscape (4.5.2, Figs 26 and 31) for one world's
+    ``row``: every measured architecture's random median below 0; "a few" spiking
+    individuals positive, read as at least one and at most a quarter of the SNN genomes
+    (None when no SNN was measured); a zero command below 0 (standing is not free)."""
+    snn = row.get('snn') if 'snn' in archs else None
+    return {
+        'medians_negative': all(row[arch]['median'] < 0 for arch in archs),
+        'few_snn_positive': None if snn is None else
+        1 <= snn['positive'] <= snn['genomes'] / 4,
+        'zero_command_negative': row['zero_command']['median'] < 0,
+    }
+
+
+def _yes(value) -> str:
+    return 'not measured' if value is None else ('yes' if value else 'no')
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='python -m lowg_evolution.tools.calibrate',
                                 description=__doc__.split('\n\n')[0])
@@ -154,6 +173,12 @@ def main(argv=None) -> int:
         z = row['zero_command'] = zero_command(definition, seeds, args.steps)
         print(f'{task:<24} {"zero":<5} {z["median"]:>9.1f}  (every effort 0: '
               f'{z["verdict"]}, {z["distance_m"]:.2f} m)', flush=True)
+        met = row['thesis_landscape'] = thesis_landscape(row, args.archs)
+        snn = f' ({row["snn"]["positive"]}/{args.genomes})' if 'snn' in args.archs else ''
+        print(f"{task:<24} the thesis' landscape: random medians below 0: "
+              f'{_yes(met["medians_negative"])}; a few SNNs positive (1 to 25 %): '
+              f'{_yes(met["few_snn_positive"])}{snn}; a zero command below 0: '
+              f'{_yes(met["zero_command_negative"])}', flush=True)
     if args.json:
         print(json.dumps(figures))
     return 0

@@ -96,6 +96,8 @@ def test_the_calibration_command_measures_a_regime(capsys):
     assert moon['rnn']['genomes'] == 3 and moon['rnn']['median'] < 0
     assert moon['zero_command']['verdict'] == 'falls'  # no passive stiffness: it collapses
     assert moon['zero_command']['median'] < 0          # and a fall costs
+    assert moon['thesis_landscape'] == {'medians_negative': True, 'few_snn_positive': None,
+                                        'zero_command_negative': True}
 
 
 def test_the_calibration_takes_controller_overrides(capsys):
@@ -110,6 +112,7 @@ def test_the_calibration_takes_controller_overrides(capsys):
     silent = snn()['tasks']['moon']
     acting = snn('--controller', 'common.weight_init_scale=3')
     assert silent['snn']['median'] == silent['zero_command']['median']
+    assert silent['snn']['positive'] == 0 and not silent['thesis_landscape']['few_snn_positive']
     assert acting['controller'] == {'common': {'weight_init_scale': 3}}
     assert acting['tasks']['moon']['snn']['median'] != silent['snn']['median']
     assert calibrate_main(['--archs', 'snn', '--controller', 'snn.colour=3']) == 2
