@@ -13,10 +13,12 @@ export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 
 venv: $(STAMP)
 
+# --no-compile: Python compiles the modules a program imports when it first imports them;
+# compiling every file of every package here took half the install's CPU (2026-12-24)
 $(STAMP): setup.py setup.cfg
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[ros,test]'
+	$(BIN)/pip install --quiet --no-compile -e '.[ros,test]'
 	touch $(STAMP)
 
 # Offscreen rendering (lowg-render) needs an EGL or OSMesa driver from the system: Mesa's
@@ -41,7 +43,7 @@ lint: $(STAMP)
 
 # two pytest-xdist workers (TEST_JOBS=0: one process); test/conftest.py says how they share
 TEST_JOBS ?= 2
-XDIST = $(if $(filter-out 0,$(TEST_JOBS)),-n $(TEST_JOBS) --dist loadgroup)
+XDIST = $(if $(filter-out 0,$(TEST_JOBS)),-n $(TEST_JOBS) --dist loadgroup --no-loadscope-reorder)
 
 test: $(STAMP) render-deps lint
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-42} $(BIN)/python -m pytest -q $(XDIST)

@@ -12,7 +12,8 @@ and the markers of the suite, applied here by path so that the test files need n
 ``make test-fast`` is ``pytest -m "not ros and not ray and not slow"``; ``make test`` runs all
 but the soak. Both run on two pytest-xdist workers (``-n 2 --dist loadgroup``): a test file is
 one unit of the schedule (its module fixtures are built once), the Ray tests are one unit
-together (one local cluster at a time), and each worker has a ROS domain of its own.
+together (one local cluster at a time), the longest units go first, and each worker has a
+ROS domain of its own.
 A test that takes over 10 s and is neither ROS nor Ray belongs in :data:`SLOW`.
 Every test fails after setup.cfg's ``timeout`` (300 s), the longest after theirs (:data:`LONG`).
 """
@@ -119,9 +120,10 @@ def pytest_collection_modifyitems(config, items):
         collected = {Path(item.fspath).resolve() for item in items}
         stale = [entry for entry in SLOW + SLOW_FIXTURES + tuple(LONG) if entry not in used
                  and (TEST_DIR / entry.partition('::')[0]).resolve() in collected]
+        stale += [path for path in FILE_SECONDS if not (TEST_DIR / path).is_file()]
         if stale:
-            raise pytest.UsageError(f'test/conftest.py SLOW names tests or fixtures that do not '
-                                    f'exist (renamed?): {", ".join(stale)}')
+            raise pytest.UsageError(f'test/conftest.py names tests, fixtures or files that do '
+                                    f'not exist (renamed?): {", ".join(stale)}')
     # a pytest-xdist worker runs with dist 'no' and its own flag loadgroup (xdist.remote.
     # setup_config); the workers' markers are the ones the schedule reads
     if getattr(config.option, 'loadgroup', False) \
@@ -129,10 +131,35 @@ def pytest_collection_modifyitems(config, items):
         _schedule_by_file(items)
 
 
+#: seconds per file (setup + call + teardown) of the files over 8 s but the Ray ones, on two
+#: workers (--durations, 2026-12-24): the schedule hands out the longest units first
+FILE_SECONDS = {
+    'lowg_evolution/test_study.py': 68, 'ros/test_node_processes.py': 63,
+    'ros/test_controller_lifecycle.py': 43, 'lowg_evolution/test_study_damage.py': 37,
+    'lowg_evolution/test_run_dir.py': 34, 'lowg_evolution/test_run_resume.py': 32,
+    'ros/test_supervisor_death.py': 29, 'ros/test_controller_realtime.py': 28,
+    'lowg_evolution/test_committed_results.py': 26, 'lowg_evolution/test_evolve.py': 26,
+    'ros/test_signal_stops.py': 17, 'ros/test_teardown.py': 16,
+    'lowg_evolution/test_study_verify.py': 12, 'ros/test_graph_evaluator.py': 12,
+    'ros/test_cli_graph.py': 11, 'lowg_evolution/test_run_lock.py': 10,
+}
+
+
 def _schedule_by_file(items) -> None:
     """For ``--dist loadgroup``: one group per test file, the Ray tests one group of their
-    own, scheduled first (the longest unit, so that it does not end last)."""
+    own; the groups in the order the workers take them (``--no-loadscope-reorder``, as the
+    Makefile runs it): the Ray group first (about 190 s, the longest), then the other
+    files by :data:`FILE_SECONDS`, longest first, so that no long unit starts last."""
+    def weight(item):
+        if item.get_closest_marker('ray') is not None:
+            return float('inf')
+        try:
+            relative = Path(item.fspath).resolve().relative_to(TEST_DIR).as_posix()
+        except ValueError:
+            return 0
+        return FILE_SECONDS.get(relative, 0)
+
     for item in items:
         ray = item.get_closest_marker('ray') is not None
         item.add_marker(pytest.mark.xdist_group('ray' if ray else str(item.fspath)))
-    items.sort(key=lambda item: item.get_closest_marker('ray') is None)
+    items.sort(key=lambda item: -weight(item))
