@@ -13,12 +13,13 @@ export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 
 venv: $(STAMP)
 
-# --no-compile: Python compiles the modules a program imports when it first imports them;
-# compiling every file of every package here took half the install's CPU (2026-12-24)
+# pip compiles every module here, on purpose: the environment may set
+# PYTHONDONTWRITEBYTECODE, and then a module pip did not compile is compiled again by every
+# process that imports it (tried with --no-compile on 2026-12-24: the suite crawled)
 $(STAMP): setup.py setup.cfg
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet --no-compile -e '.[ros,test]'
+	$(BIN)/pip install --quiet -e '.[ros,test]'
 	touch $(STAMP)
 
 # Offscreen rendering (lowg-render) needs an EGL or OSMesa driver from the system: Mesa's

@@ -10,10 +10,10 @@ and the markers of the suite, applied here by path so that the test files need n
   ``addopts``); ``pytest -m soak`` (or ``-m slow``) runs it.
 
 ``make test-fast`` is ``pytest -m "not ros and not ray and not slow"``; ``make test`` runs all
-but the soak. Both run on two pytest-xdist workers (``-n 2 --dist loadgroup``): a test file is
-one unit of the schedule (its module fixtures are built once), the Ray tests are one unit
-together (one local cluster at a time), the longest units go first, and each worker has a
-ROS domain of its own.
+but the soak. Both run on two pytest-xdist workers (``-n 2 --dist loadgroup
+--no-loadscope-reorder``): a test file is one unit of the schedule (its module fixtures are
+built once), the Ray tests are one unit together (one local cluster at a time), the longest
+units go first, and each worker has a ROS domain of its own.
 A test that takes over 10 s and is neither ROS nor Ray belongs in :data:`SLOW`.
 Every test fails after setup.cfg's ``timeout`` (300 s), the longest after theirs (:data:`LONG`).
 """
