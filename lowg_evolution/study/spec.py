@@ -39,8 +39,7 @@ import itertools
 from pathlib import Path
 import re
 
-from lowg_evolution.optimizers import _REGISTRY as OPTIMIZER_REGISTRY
-from lowg_evolution.optimizers import optimizer_class
+from lowg_evolution.optimizers import hyper_class, optimizer_class
 from lowg_evolution.optimizers.base import build_hyper
 from lowg_evolution.run_config import ALGOS, ARCHS, RunConfig
 from lowg_evolution.study.outputs import check_once, check_outputs, matches, where_text
@@ -87,7 +86,7 @@ class RunSpec:
         ``new_per_generation``: GA all but its elites, the others their whole population,
         NES and CMA-ES their samples)."""
         c = self.config
-        hyper = build_hyper(OPTIMIZER_REGISTRY[self.algo][1], self.algo, c['hyper'])
+        hyper = build_hyper(hyper_class(self.algo), self.algo, c['hyper'])
         return optimizer_class(self.algo).new_per_generation(c['population'], hyper)
 
     def budget_steps(self, generations: int | None = None, final: bool = True) -> int:
@@ -272,7 +271,7 @@ class Study:
                   'hyper': hyper, 'controller': controller}
         try:
             config = RunConfig(**values)
-            build_hyper(OPTIMIZER_REGISTRY[algo][1], algo, hyper)
+            build_hyper(hyper_class(algo), algo, hyper)
         except (ConfigError, ValueError, TypeError) as error:
             raise ConfigError(f'{where}: run {task}/{arch}/{algo}: {_one_line(error)}') from None
         suffix = ''.join(f'-{_slug(k.rsplit(".", 1)[-1])}{_slug(v)}' for k, v in point)

@@ -99,7 +99,7 @@ def thesis_landscape(row: dict, archs) -> dict:
     ``row``: every measured architecture's random median below 0; "a few" spiking
     individuals positive, read as at least one and at most a quarter of the SNN genomes
     (None when no SNN was measured); a zero command below 0 (standing is not free)."""
-    snn = row.get('snn') if 'snn' in archs else None
+    snn = row.get('snn')
     return {
         'medians_negative': all(row[arch]['median'] < 0 for arch in archs),
         'few_snn_positive': None if snn is None else
@@ -174,7 +174,7 @@ def main(argv=None) -> int:
         print(f'{task:<24} {"zero":<5} {z["median"]:>9.1f}  (every effort 0: '
               f'{z["verdict"]}, {z["distance_m"]:.2f} m)', flush=True)
         met = row['thesis_landscape'] = thesis_landscape(row, args.archs)
-        snn = f' ({row["snn"]["positive"]}/{args.genomes})' if 'snn' in args.archs else ''
+        snn = f' ({row["snn"]["positive"]}/{args.genomes})' if 'snn' in row else ''
         print(f"{task:<24} the thesis' landscape: random medians below 0: "
               f'{_yes(met["medians_negative"])}; a few SNNs positive (1 to 25 %): '
               f'{_yes(met["few_snn_positive"])}{snn}; a zero command below 0: '
