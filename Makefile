@@ -19,7 +19,7 @@ venv: $(STAMP)
 $(STAMP): setup.py setup.cfg
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[ros,test]'
+	$(BIN)/pip install --quiet -e '.[ros,test,gpu]'
 	touch $(STAMP)
 
 # Offscreen rendering (lowg-render) needs an EGL or OSMesa driver from the system: Mesa's

@@ -56,6 +56,8 @@ setup(
         'ros': ['ros-jazzy-rclpy[fastrtps]==7.1.6', 'ros-jazzy-common-interfaces>=5.3,<6'],
         # --ray (lowg_evolution.ray_evaluation): plain ray, no dashboard; tested on 2.61
         'ray': ['ray>=2.50,<2.62'],
+        # --physics warp (lowg_rover_sim.warp_physics): MuJoCo Warp; tested on 4.2.0 / 1.20.1
+        'gpu': ['mujoco-warp>=4.2,<4.3', 'warp-lang>=1.20,<1.21'],
         'test': ['pytest>=8,<10', 'pytest-timeout>=2.3,<3', 'pytest-xdist>=3.6,<4',
                  'ruff>=0.6,<1',
                  'colcon-common-extensions>=0.3,<0.4', 'ray>=2.50,<2.62'],

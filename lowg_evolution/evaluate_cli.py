@@ -28,7 +28,9 @@ import numpy as np
 from scipy import stats
 
 from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
+from lowg_evolution.warp_check import check_warp
 from lowg_rover_sim.base.cli import cli_errors, ros_args_stripped, UserError
+from lowg_rover_sim.config import PHYSICS
 from lowg_rover_sim.gait import summarise
 from lowg_rover_sim.tasks import make_task, RoverTask, TASKS
 from lowg_snn_controller import load_genome
@@ -62,6 +64,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--final-test', action='store_true',
                    help="run the episodes of a run's final test with --seed as the run's "
                    'seed (the returns then equal its final.json)')
+    p.add_argument('--physics', choices=PHYSICS, default=PHYSICS[0],
+                   help='the physics the episodes run on (default: mujoco, MuJoCo C, the '
+                   "reference; warp: MuJoCo Warp, the 'gpu' extra)")
+    p.add_argument('--device', help='with --physics warp: cpu (for tests), cuda or cuda:N '
+                   '(default: cpu)')
     p.add_argument('--json', action='store_true', help='end with one JSON line')
     return p
 
@@ -129,6 +136,14 @@ def check_arguments(args) -> None:
         raise UserError(f'--graphs must be in [1, 64], got {args.graphs}')
     if args.transfer and args.task is None:
         raise UserError('--transfer needs --task (the task to test the genomes on)')
+    if args.device is not None and args.physics != 'warp':
+        raise UserError('--device needs --physics warp (MuJoCo C runs on the CPU)')
+    if args.physics == 'warp':
+        if args.graph or args.ray:
+            raise UserError(f"--physics warp runs the episodes on one device; "
+                            f"{'--graph' if args.graph else '--ray'} runs them on MuJoCo C: "
+                            'choose one')
+        args.device = check_warp(args.device, 'lowg-evaluate')
     seen = set()
     for path in args.genome:
         key = os.path.abspath(path)
@@ -194,11 +209,13 @@ def _definitions(paths, records, task: str, override):
 
 def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, graph=False,
                      graphs=1, transfer=False, labels=None, ray=None, override=None,
-                     final_test=False):
+                     final_test=False, physics=None, device=None):
     """Return {path: {label, task, evolved_on, definition, median, mean, std, returns,
-    episode_lengths, failures, gait}}; every genome is checked before the first episode.
+    episode_lengths, failures, gait, physics}}; every genome is checked before the first
+    episode.
 
-    ``override``: (fitness, reward, rover) to test under instead of the recorded ones."""
+    ``override``: (fitness, reward, rover) to test under instead of the recorded ones.
+    ``physics``/``device``: as :class:`BatchEvaluator`'s (default: MuJoCo C)."""
     records = [load_genome(p) for p in paths]
     task = _resolve_task(paths, records, task, transfer)
     definitions = _definitions(paths, records, task, override)
@@ -234,7 +251,8 @@ def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, grap
                                            reset_noise_scale=noise)
         else:
             evaluator = BatchEvaluator(target, policy, threads=threads, steps=steps,
-                                       reset_noise_scale=noise)
+                                       reset_noise_scale=noise, physics=physics,
+                                       device=device)
         try:
             if isinstance(evaluator, BatchEvaluator):
                 outcome = evaluator.evaluate(record.genome[None], seeds, gait=True)
@@ -258,7 +276,10 @@ def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, grap
                               'returns': returns.tolist(),
                               'episode_lengths': outcome.lengths[0].tolist(),
                               'failures': int(outcome.failures[0].sum()),
-                              'definition': definitions[0][0].to_dict()}
+                              'definition': definitions[0][0].to_dict(),
+                              'physics': physics or PHYSICS[0]}
+        if physics == 'warp':
+            results[str(path)]['device'] = device
         if gait is not None:
             results[str(path)]['gait'] = {'summary': summarise(gait), 'episodes': gait}
     return results
@@ -303,7 +324,8 @@ def main(argv=None) -> int:
     check_arguments(args)
     results = evaluate_genomes(args.genome, args.task, args.episodes, args.seed, args.steps,
                                args.threads, args.graph, args.graphs, args.transfer,
-                               args.label, args.ray, _override(args), args.final_test)
+                               args.label, args.ray, _override(args), args.final_test,
+                               args.physics, args.device)
     print(f'{"genome":40s} {"median":>10s} {"mean":>10s} {"std":>9s} {"mean length":>12s}')
     for label, r in results.items():
         print(f'{label[-40:]:40s} {r["median"]:10.2f} {r["mean"]:10.2f} {r["std"]:9.2f} '

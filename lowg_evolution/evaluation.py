@@ -62,18 +62,24 @@ class BatchEvaluator:
     :meth:`evaluate`; False: one batch, stepped then computed in turn).
     ``env_factory``: builds each vector env, called as ``make_vec`` is (default
     ``make_vec``; a benchmark passes one that wraps the envs it makes to time them).
+    ``physics``/``device``: MuJoCo C (None, ``'mujoco'``) or MuJoCo Warp on a device
+    (``'warp'``, :mod:`lowg_rover_sim.warp_physics`); Warp steps the whole batch as one,
+    not pipelined: a GPU wants one large batch, and Warp's CPU device is for tests.
     """
 
     def __init__(self, task: str, policy, *, threads: int | None = None,
                  reset_noise_scale: float | None = None, steps: int | None = None,
-                 pipelined: bool = True, env_factory=make_vec):
+                 pipelined: bool = True, env_factory=make_vec, physics: str | None = None,
+                 device: str | None = None):
         self.task_name = task
         self.policy = policy
         self.threads = threads
         self.reset_noise_scale = reset_noise_scale
         self.steps = steps
-        self.pipelined = pipelined
+        self.on_warp = physics == 'warp'
+        self.pipelined = pipelined and not self.on_warp
         self.env_factory = env_factory
+        self._physics = {'physics': physics, 'device': device} if self.on_warp else {}
         self._envs = {}
         self._pool = None
 
@@ -83,7 +89,7 @@ class BatchEvaluator:
         if (n, slot) not in self._envs:
             self._envs[n, slot] = self.env_factory(self.task_name, n, num_threads=self.threads,
                                                    reset_noise_scale=self.reset_noise_scale,
-                                                   autoreset=False)
+                                                   autoreset=False, **self._physics)
         return self._envs[n, slot]
 
     def evaluate(self, genomes: np.ndarray, seeds, *, gait: bool = False) -> EpisodeResults:

@@ -97,7 +97,7 @@ class Evolution:
         self.evaluator_factory = evaluator_factory or (
             lambda task_name, policy, cfg: BatchEvaluator(
                 task_name, policy, threads=cfg.threads, reset_noise_scale=cfg.reset_noise_scale,
-                steps=cfg.steps))
+                steps=cfg.steps, physics=cfg.physics, device=cfg.device))
         self.optimizer = self._make_optimizer()  # refuses bad hyperparameters before any work
         self.saving = False  # True while a generation's files are written: see run()
         self._plotted = -1  # how many history rows fitness.png shows
@@ -267,7 +267,14 @@ class Evolution:
         """Test ``genome`` on ``final_episodes`` episodes; write and return final.json."""
         cfg = self.config
         seeds = episode_seeds(cfg.seed, 0, cfg.final_episodes, PURPOSE_FINAL)
-        if isinstance(evaluator, BatchEvaluator):
+        if isinstance(evaluator, BatchEvaluator) and evaluator.on_warp:
+            evaluator = self._reference_evaluator()  # the final test is MuJoCo C's
+            try:
+                result = evaluator.evaluate(genome[None], seeds, gait=True)
+            finally:
+                evaluator.close()
+            gait = result.gait
+        elif isinstance(evaluator, BatchEvaluator):
             result = evaluator.evaluate(genome[None], seeds, gait=True)
             gait = result.gait
         else:  # Ray, the ROS graph: the same returns; the gait from the headless reference
@@ -283,15 +290,22 @@ class Evolution:
         if gait is not None:
             final['gait'] = {'summary': summarise(gait[0]), 'episodes': gait[0]}
         final['task_definition'] = self.task_record
+        if cfg.physics == 'warp':
+            final['evolved_on'] = {'physics': cfg.physics, 'device': cfg.device or 'cpu',
+                                   'final_test_on': 'mujoco'}
         self.run_dir.write_final(final)
         return final
 
-    def _headless_gait(self, genome: np.ndarray, seeds: np.ndarray):
+    def _reference_evaluator(self) -> BatchEvaluator:
+        """A headless MuJoCo C evaluator of this run's task: the reference physics."""
         cfg = self.config
-        evaluator = BatchEvaluator(
+        return BatchEvaluator(
             cfg.task if self.task_definition.is_default else self.task_definition,
             self.policy, threads=cfg.threads, reset_noise_scale=cfg.reset_noise_scale,
             steps=cfg.steps)
+
+    def _headless_gait(self, genome: np.ndarray, seeds: np.ndarray):
+        evaluator = self._reference_evaluator()
         try:
             return evaluator.evaluate(genome[None], seeds, gait=True).gait
         finally:

@@ -25,6 +25,7 @@ from lowg_evolution.run_flags import (  # key_values: also the old import path's
     with_overrides,
 )
 from lowg_evolution.run_lock import RunDirLock
+from lowg_evolution.warp_check import check_warp
 from lowg_rover_sim.base.cli import cli_errors, ros_args_stripped, UserError
 from lowg_rover_sim.base.process_signals import handling
 
@@ -145,6 +146,12 @@ def _check_resume_generations(out: Path, config) -> None:
 def _run(args, config) -> int:
     if args.resume:
         _check_resume_generations(args.out, config)
+    if config.physics == 'warp':
+        if args.graph or args.ray:
+            raise UserError(f"--physics warp steps the generations on one device; "
+                            f"{'--graph' if args.graph else '--ray'} evaluates on MuJoCo C: "
+                            'choose one')
+        check_warp(config.device)
     factory = graph_factory(args.attach, args.graphs) if args.graph else None
     if args.ray:  # Ray is imported only here
         from lowg_evolution.ray_evaluation import ray_evaluator_factory, stderr_note

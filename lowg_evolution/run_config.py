@@ -25,10 +25,11 @@ from lowg_rover_sim.base.typed_config import (
     invalid,
     read_yaml,
 )
-from lowg_rover_sim.config import DEFAULT_FITNESS
+from lowg_rover_sim.config import DEFAULT_FITNESS, PHYSICS
 from lowg_rover_sim.spec import DEFAULT_TASK
 from lowg_rover_sim.task_definition import TaskDefinition
 from lowg_rover_sim.tasks import BENCHMARK_TASKS, task_names
+from lowg_rover_sim.warp_physics import parse_device
 from lowg_snn_controller.config import effective_config
 from lowg_snn_controller.policy import ARCHITECTURES, DEFAULT_ARCHITECTURE
 
@@ -100,6 +101,14 @@ class RunConfig:
     (4.3)."""
     controller: dict[str, Any] = field(default_factory=dict)
     """Overrides of ``controllers.yaml`` (same nested layout), checked at load."""
+    physics: str = PHYSICS[0]
+    """The physics the generations are evaluated on: ``mujoco`` (MuJoCo C, the reference)
+    or ``warp`` (MuJoCo Warp, float32, the ``gpu`` extra; rover tasks). The final test runs
+    on MuJoCo C either way."""
+    device: str | None = None
+    """With ``physics: warp``: ``cpu`` (Warp's CPU device, for tests: slower than MuJoCo
+    C), ``cuda`` or ``cuda:N`` (null: cpu); results do not depend on it beyond float32
+    rounding."""
 
     def __post_init__(self):
         check_types(self)
@@ -115,6 +124,19 @@ class RunConfig:
         check_at_least(self, 2, 'population')
         check_at_least(self, 0, 'seed')
         check_in(self, 'reset_noise_scale', 0.0, 10.0)
+        if self.physics not in PHYSICS:
+            raise invalid('physics', _one_of(PHYSICS), self.physics)
+        if self.device is not None:
+            try:
+                parse_device(self.device)
+            except ValueError:
+                raise invalid('device', "'cpu', 'cuda' or 'cuda:N'", self.device) from None
+            if self.physics != 'warp':
+                raise invalid('device', 'null unless physics is warp (MuJoCo C runs on the '
+                              'CPU)', self.device)
+        if self.physics == 'warp' and self.task in BENCHMARK_TASKS:
+            raise invalid('physics', "'mujoco' for a benchmark task (warp steps the rover "
+                          'worlds)', self.physics)
         task_definition.check(self.task_definition(),
                               rover_task=self.task not in BENCHMARK_TASKS)
         effective_config(self.controller, key='controller')
@@ -140,12 +162,21 @@ class RunConfig:
                                         steps=self.steps)
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """Every field, but ``physics`` and ``device`` only for a run off MuJoCo C: a
+        MuJoCo C run's config.yaml, checkpoint and study records read as they did before
+        the fields existed (a missing one is its default)."""
+        d = asdict(self)
+        if self.physics == PHYSICS[0]:
+            d.pop('physics')
+            d.pop('device')
+        return d
 
     def identity(self) -> dict:
-        """What must match for ``--resume`` (threads do not change results)."""
-        d = self.to_dict()
+        """What must match for ``--resume`` (threads do not change results; the device only
+        within float32 rounding, so a Warp run may resume on another)."""
+        d = {**self.to_dict(), 'physics': self.physics}
         d.pop('threads')
+        d.pop('device', None)
         d.pop('generations')
         return d
 

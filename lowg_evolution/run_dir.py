@@ -227,7 +227,7 @@ class RunDirectory:
         # a checkpoint from before a setting existed holds that setting's default
         defaults = RunConfig().identity()
         saved_identity = {k: v for k, v in {**defaults, **saved}.items()
-                          if k not in ('threads', 'generations')}
+                          if k not in ('threads', 'generations', 'device')}
         if saved_identity != identity:
             diff = sorted(k for k in set(identity) | set(saved_identity)
                           if identity.get(k) != saved_identity.get(k))

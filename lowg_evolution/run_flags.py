@@ -21,6 +21,7 @@ from lowg_evolution import optimizers
 from lowg_evolution.run_config import ConfigError, RunConfig
 from lowg_rover_sim.base.cli import UserError
 from lowg_rover_sim.base.typed_config import field_docs
+from lowg_rover_sim.config import PHYSICS
 from lowg_rover_sim.tasks import task_names
 from lowg_snn_controller.policy import ARCHITECTURES
 
@@ -31,7 +32,7 @@ EXAMPLES = {'reward': 'survival_reward=0.5', 'rover': 'leg_stiffness_nm_per_rad=
 
 def _choices(name: str):
     return {'task': task_names, 'arch': lambda: tuple(ARCHITECTURES),
-            'algo': optimizers.names}.get(name, lambda: None)()
+            'algo': optimizers.names, 'physics': lambda: PHYSICS}.get(name, lambda: None)()
 
 
 def _scalar_type(tp):

@@ -5,9 +5,10 @@ Layers (each imports only those above it in this list):
 - ``spec``: the rover's joint order, effort limits, observation layout, topic and frame
   names; no mujoco, no gymnasium (what a controller on a real rover needs);
 - the sim core: ``rover_model``, ``task_base`` (the base class), ``rover_task`` and
-  ``benchmark_tasks`` (the tasks), ``tasks`` (their registry, ``make_task``), ``physics``,
-  ``vec_env`` (``make_vec``, a batched ``gymnasium.vector.VectorEnv``), ``gym_env`` (each
-  rover task a registered ``gymnasium.Env``);
+  ``benchmark_tasks`` (the tasks), ``tasks`` (their registry, ``make_task``), ``physics``
+  and ``warp_physics`` (MuJoCo Warp, imported only for ``--physics warp``), ``vec_env``
+  (``make_vec``, a batched ``gymnasium.vector.VectorEnv``), ``gym_env`` (each rover task a
+  registered ``gymnasium.Env``);
 - the ROS 2 adapter: ``sim_parameters`` (the node's parameter schema, no ROS; with
   ``node_parameters``, the schema type, and ``ros_parameters``, its declaration),
   ``sim_node`` (the node class), ``sim_main`` (``lowg-sim``).

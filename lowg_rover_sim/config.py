@@ -57,6 +57,10 @@ DEFAULT_FITNESS = 'default'
 """The fitness regime of a run that names none (``make evolve``'s, and every run made
 before regimes existed)."""
 
+PHYSICS = ('mujoco', 'warp')
+"""The physics a batch steps on (``--physics``): MuJoCo C, the reference and the
+default, or MuJoCo Warp (:mod:`lowg_rover_sim.warp_physics`)."""
+
 
 @dataclass(frozen=True)
 class SimConfig:

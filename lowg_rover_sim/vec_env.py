@@ -6,7 +6,9 @@ with one thread or many. The observation, reward and termination are computed fo
 whole batch in numpy. Physics runs in threads, the caller's among them, on
 one of two paths (:mod:`lowg_rover_sim.physics`): ``mujoco.batch.Batch`` for the rover,
 and Gymnasium's own ``mj_step`` (plus ``mj_rnePostConstraint`` for Ant's contact forces,
-warm start kept) for the benchmarks, which match ``gymnasium.make('<Name>-v5')``.
+warm start kept) for the benchmarks, which match ``gymnasium.make('<Name>-v5')``. With
+``physics='warp'`` the rover's batch steps on MuJoCo Warp instead, every environment a
+Warp world on one device (:mod:`lowg_rover_sim.warp_physics`).
 
 Bad input: an action batch of the wrong shape raises ValueError naming both shapes. A
 row with a non-finite value never reaches the physics: that episode ends as a failure
@@ -29,6 +31,7 @@ from gymnasium.vector import AutoresetMode
 import mujoco
 import numpy as np
 
+from lowg_rover_sim.config import PHYSICS
 from lowg_rover_sim.efforts import clamp_to_limits
 from lowg_rover_sim.physics import BACKENDS
 from lowg_rover_sim.task_base import finite_rows, StepBuffers, Task
@@ -66,7 +69,8 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
 
     def __init__(self, task: Task, num_envs: int, *, seed: int | None = None,
                  reset_noise_scale: float | None = None, num_threads: int | None = None,
-                 autoreset: bool = True):
+                 autoreset: bool = True, physics: str | None = None,
+                 device: str | None = None):
         if int(num_envs) < 1:
             raise ValueError(f'num_envs must be >= 1, got {num_envs}')
         self.task = task
@@ -92,7 +96,7 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space,
                                                               num_envs)
         self._buf = StepBuffers.allocate(self.model, self.num_envs, task.needs_cfrc_ext)
-        self.physics = BACKENDS[task.physics_backend](task, self.num_envs, self.num_threads)
+        self.physics = make_physics(task, self.num_envs, self.num_threads, physics, device)
         """The backend that steps the batch (:mod:`lowg_rover_sim.physics`): one
         ``step(efforts, rows, buffers) -> seconds`` call per control step, ``efforts`` the
         C-ordered (len(rows), nu) rows of the environments that step (``rows`` None: all of
@@ -256,16 +260,39 @@ class BatchedMujocoVecEnv(gym.vector.VectorEnv):
             self.physics = None
 
 
+def make_physics(task: Task, num_envs: int, threads: int, physics: str | None = None,
+                 device: str | None = None):
+    """The backend that steps ``task``: its own (``Task.physics_backend``) for ``physics``
+    None or ``'mujoco'``; MuJoCo Warp on ``device`` for ``'warp'`` (the rover's tasks
+    only; :mod:`lowg_rover_sim.warp_physics`, imported only here). ValueError, one line,
+    for an unknown name or a device given without Warp."""
+    if physics in (None, PHYSICS[0]):
+        if device not in (None, 'cpu'):
+            raise ValueError(f'device {device!r} is for --physics warp; MuJoCo C runs on '
+                             'the CPU')
+        return BACKENDS[task.physics_backend](task, num_envs, threads)
+    if physics != 'warp':
+        raise ValueError(f"physics must be one of {', '.join(map(repr, PHYSICS))}, "
+                         f'got {physics!r}')
+    if task.physics_backend != 'batch':
+        raise ValueError(f'--physics warp steps the rover tasks, not {task.name!r}')
+    from lowg_rover_sim.warp_physics import WarpPhysics
+
+    return WarpPhysics(task, num_envs, threads, device)
+
+
 def make_vec(task: str, num_envs: int, *, seed: int | None = None,
              reset_noise_scale: float | None = None, num_threads: int | None = None,
-             autoreset: bool = True, sim_config=None) -> BatchedMujocoVecEnv:
+             autoreset: bool = True, sim_config=None, physics: str | None = None,
+             device: str | None = None) -> BatchedMujocoVecEnv:
     """Return a batched VectorEnv of ``num_envs`` copies of ``task`` (see ``TASKS``).
 
     ``seed``: run seed; environment i's stream is ``SeedSequence([seed, i])``.
     ``reset_noise_scale``: initial-state noise (0 = fully deterministic start);
     None takes the task's default. ``num_threads``: physics threads (default: all
     cores). ``autoreset=False`` for fixed-length evaluation (see the class).
+    ``physics``/``device``: see :func:`make_physics` (default: MuJoCo C).
     """
     return BatchedMujocoVecEnv(make_task(task, sim_config=sim_config), num_envs, seed=seed,
                                reset_noise_scale=reset_noise_scale, num_threads=num_threads,
-                               autoreset=autoreset)
+                               autoreset=autoreset, physics=physics, device=device)

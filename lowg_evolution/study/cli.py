@@ -24,7 +24,9 @@ from lowg_evolution.study.progress import format_seconds, study_status
 from lowg_evolution.study.records import read_manifest
 from lowg_evolution.study.runner import run_study
 from lowg_evolution.study.spec import load_study
-from lowg_rover_sim.base.cli import cli_errors, ros_args_stripped
+from lowg_evolution.warp_check import check_warp
+from lowg_rover_sim.base.cli import cli_errors, ros_args_stripped, UserError
+from lowg_rover_sim.config import PHYSICS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -38,6 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--threads', type=int,
                      help='physics threads in all, split between the jobs (default: all cores)')
     run.add_argument('--no-progress', action='store_true', help='no progress bars')
+    run.add_argument('--physics', choices=PHYSICS,
+                     help="evaluate every run's generations on this physics (default: the "
+                     "study's, MuJoCo C; warp: MuJoCo Warp, the 'gpu' extra; final tests stay "
+                     'on MuJoCo C)')
+    run.add_argument('--device', help='with --physics warp: cpu (for tests), cuda or cuda:N')
     run.add_argument('--ray', metavar='local|auto|HOST:PORT',
                      help='run the runs as tasks on Ray: a private instance on loopback '
                      "(local), the cluster `ray start` left here (auto) or a head's HOST:PORT; "
@@ -110,13 +117,21 @@ def _command(args, argv) -> int:
     if args.command == 'run':
         study = load_study(args.study)
         study.runs(args.preset)  # the preset is checked before anything is written
+        if args.device is not None and args.physics != 'warp':
+            raise UserError('--device needs --physics warp (MuJoCo C runs on the CPU)')
+        if args.physics == 'warp':
+            if args.ray:
+                raise UserError('--physics warp and --ray exclude each other (Ray workers '
+                                'run MuJoCo C)')
+            args.device = check_warp(args.device, 'lowg-study')
         for what in study.empty_in(args.preset):
             print(f'lowg-study: note: the {what} matches no run of preset {args.preset}; '
                   'the report shows it empty', file=sys.stderr)
         command = 'lowg-study ' + ' '.join(shlex.quote(a) for a in (
             sys.argv[1:] if argv is None else argv))
         return run_study(study, args.preset, args.out, jobs=args.jobs, threads=args.threads,
-                         progress=not args.no_progress, command=command, ray=args.ray)
+                         progress=not args.no_progress, command=command, ray=args.ray,
+                         physics=args.physics, device=args.device)
     if args.command == 'status':
         return print_status(args.out)
     if args.command == 'verify':

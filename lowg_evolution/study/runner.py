@@ -83,10 +83,14 @@ def _last_error(log: Path, code: int) -> str:
 
 def run_study(study: Study, preset: str, out: Path, *, jobs: int = 1,
               threads: int | None = None, progress: bool = True, command: str = '',
-              ray: str | None = None) -> int:
+              ray: str | None = None, physics: str | None = None,
+              device: str | None = None) -> int:
     """Run every run of ``preset`` not yet done; 0 when all are done, 1 when any failed.
-    ``ray``: run them as tasks on that Ray cluster (``local``, ``auto`` or ``HOST:PORT``)."""
+    ``ray``: run them as tasks on that Ray cluster (``local``, ``auto`` or ``HOST:PORT``).
+    ``physics``/``device``: every run's (``RunConfig.physics``), over the study's."""
     specs = study.runs(preset)
+    if physics is not None:
+        specs = [spec.on_physics(physics, device) for spec in specs]
     if jobs < 1:
         raise StudyError(f'--jobs must be >= 1, got {jobs}')
     if threads is not None and threads < 1:

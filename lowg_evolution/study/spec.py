@@ -34,7 +34,7 @@ Hyperparameter names and values are checked here; what depends on the network si
 fails alone.
 """
 import copy
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 import itertools
 from pathlib import Path
 import re
@@ -75,6 +75,13 @@ class RunSpec:
         """task, arch, algo, seed and the grid point's fields, for tables and filters."""
         return {'task': self.task, 'arch': self.arch, 'algo': self.algo, 'seed': self.seed,
                 **dict(self.point)}
+
+    def on_physics(self, physics: str, device: str | None = None) -> 'RunSpec':
+        """This run with its generations evaluated on ``physics`` (on ``device``)."""
+        config = {k: v for k, v in self.config.items() if k not in ('physics', 'device')}
+        config = RunConfig(**config, physics=physics, device=device).to_dict()
+        config.pop('threads')
+        return replace(self, config=config)
 
     @property
     def configuration(self) -> str:
