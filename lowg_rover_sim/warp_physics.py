@@ -200,9 +200,19 @@ class WarpPhysics:
 def check_device(device: str | None) -> str:
     """The Warp device ``device`` names, checked before any work: ImportError (the
     install line) without the extra, ValueError (one line) for a malformed name or a CUDA
-    device this machine does not have."""
+    device this machine does not have. Imports Warp, not MuJoCo Warp (2 s to import)."""
+    import importlib.util
+
     device = parse_device(device)
-    wp, _ = import_warp()
+    try:
+        import warp as wp
+    except ImportError as error:
+        raise ImportError("--physics warp needs the 'gpu' extra: pip install -e '.[gpu]' "
+                          f'(mujoco-warp and warp-lang; {error})') from None
+    if importlib.util.find_spec('mujoco_warp') is None:
+        raise ImportError("--physics warp needs the 'gpu' extra: pip install -e '.[gpu]' "
+                          '(mujoco-warp is not installed)')
+    wp.config.log_level = wp.LOG_WARNING
     if device != 'cpu':
         count = wp.get_cuda_device_count()
         index = int(device.partition(':')[2] or 0)
