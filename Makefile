@@ -19,7 +19,11 @@ venv: $(STAMP)
 $(STAMP): setup.py setup.cfg
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[ros,test,gpu]'
+	$(BIN)/pip install --quiet -e '.[gpu]'
+	@# MuJoCo Warp compiles its kernels (about 40 s of one core, once per machine: Warp's
+	@# kernel cache) while pip installs the rest on the other core
+	$(BIN)/python -m lowg_rover_sim.warp_physics > $(VENV)/warp-kernels.log 2>&1 & \
+	  $(BIN)/pip install --quiet -e '.[ros,test,gpu]'; installed=$$?; wait; exit $$installed
 	touch $(STAMP)
 
 # Offscreen rendering (lowg-render) needs an EGL or OSMesa driver from the system: Mesa's

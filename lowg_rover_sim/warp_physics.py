@@ -221,3 +221,25 @@ def check_device(device: str | None) -> str:
                              'Warp can use; use --device cpu (slow, for tests) or run on a '
                              'machine with an NVIDIA GPU')
     return device
+
+
+def warm_up(device: str = 'cpu') -> float:
+    """Compile (or load from Warp's kernel cache) every kernel a rover step uses on
+    ``device``, by one control step of one rover; returns the seconds it took."""
+    from lowg_rover_sim.tasks import make_task
+
+    task = make_task('moon')
+    t0 = time.perf_counter()
+    physics = WarpPhysics(task, 1, 1, device)
+    buf = StepBuffers.allocate(task.model, 1, False)
+    physics.bind(buf)
+    physics.start(0, *task.initial_state(np.random.default_rng(0), 0.0), buf)
+    physics.step(np.zeros((1, task.act_dim)), None, buf)
+    physics.close()
+    return time.perf_counter() - t0
+
+
+if __name__ == '__main__':  # `make venv` runs this beside pip: the kernels of the tests
+    from lowg_rover_sim.warp_physics import warm_up as package_warm_up  # the same kernels
+
+    print(f'MuJoCo Warp kernels ready in {package_warm_up():.1f} s')
