@@ -226,9 +226,10 @@ def check_device(device: str | None) -> str:
 def warm_up(device: str = 'cpu') -> float:
     """Compile (or load from Warp's kernel cache) every kernel a rover step uses on
     ``device``, by one control step of one rover; returns the seconds it took."""
+    from lowg_rover_sim.spec import DEFAULT_TASK
     from lowg_rover_sim.tasks import make_task
 
-    task = make_task('moon')
+    task = make_task(DEFAULT_TASK)
     t0 = time.perf_counter()
     physics = WarpPhysics(task, 1, 1, device)
     buf = StepBuffers.allocate(task.model, 1, False)
