@@ -63,6 +63,28 @@ def test_the_same_batch_on_the_cpu_device_gives_the_same_bits():
         assert np.array_equal(a, b)
 
 
+def test_the_graph_replay_gives_the_bits_of_launching_every_kernel():
+    from lowg_rover_sim.warp_physics import WarpPhysics
+
+    outcomes = []
+    for graph in (True, False):
+        env = make_vec('moon', 4, autoreset=False, physics='warp', device='cpu')
+        env.physics.close()
+        env.physics = WarpPhysics(env.task, 4, 1, 'cpu', graph=graph)
+        env.physics.bind(env.buffers)
+        try:
+            env.reset(seed=2)
+            rng = np.random.default_rng(4)
+            for _ in range(30):
+                env.step(rng.uniform(-1, 1, (4, env.task.act_dim)))
+            buf = env.buffers
+            outcomes.append((buf.qpos.copy(), buf.qvel.copy(), buf.sensor_max.copy()))
+        finally:
+            env.close()
+    for replayed, launched in zip(*outcomes):
+        assert np.array_equal(replayed, launched)
+
+
 def test_environments_not_stepped_keep_their_state():
     env = make_vec('moon', 4, autoreset=False, physics='warp', device='cpu')
     try:
