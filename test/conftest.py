@@ -39,8 +39,9 @@ ROS = ('ros/', 'test_colcon_build.py')
 RAY = ('lowg_evolution/test_ray_evaluation.py', 'lowg_evolution/test_ray_faults.py',
        'lowg_evolution/test_ray_resume.py', 'lowg_evolution/test_ray_start.py',
        'lowg_evolution/test_study_ray.py')
-#: paths whose tests run MuJoCo Warp: one unit of the schedule, so that one worker compiles
-#: its kernels (about 40 s on a CPU when Warp's kernel cache is cold) once per session
+#: paths whose tests run MuJoCo Warp: one unit of the schedule, so that one worker loads its
+#: kernels (`make venv` compiled them; were Warp's kernel cache cold, one worker would
+#: compile them, about 40 s on a CPU, once per session)
 WARP = ('lowg_rover_sim/test_warp_physics.py', 'lowg_evolution/test_warp_runs.py')
 #: the soak test (also marked ros and slow in its file) and its own, longer timeout
 SOAK = ('ros/test_soak.py',)
@@ -147,18 +148,16 @@ FILE_SECONDS = {
     'ros/test_signal_stops.py': 17, 'ros/test_teardown.py': 16,
     'lowg_evolution/test_study_verify.py': 12, 'ros/test_graph_evaluator.py': 12,
     'ros/test_cli_graph.py': 11, 'lowg_evolution/test_run_lock.py': 10,
-    'lowg_rover_sim/test_warp_physics.py': 8, 'lowg_evolution/test_warp_runs.py': 62,
+    'lowg_rover_sim/test_warp_physics.py': 8, 'lowg_evolution/test_warp_runs.py': 30,
 }
-WARP_COMPILE_S = 40
-"""Seconds the first Warp test spends compiling when the kernel cache is cold (CI's)."""
 
 
 def _schedule_by_file(items) -> None:
     """For ``--dist loadgroup``: one group per test file, the Ray tests one group of their
     own, the Warp tests another (:data:`WARP`); the groups in the order the workers take
     them (``--no-loadscope-reorder``, as the Makefile runs it): the Ray group first (about
-    190 s, the longest), then the others by :data:`FILE_SECONDS` (the Warp group with its
-    compile), longest first, so that no long unit starts last."""
+    190 s, the longest), then the others by :data:`FILE_SECONDS` (the Warp group by its
+    files' sum), longest first, so that no long unit starts last."""
     def relative(item):
         try:
             return Path(item.fspath).resolve().relative_to(TEST_DIR).as_posix()
@@ -169,7 +168,7 @@ def _schedule_by_file(items) -> None:
         if item.get_closest_marker('ray') is not None:
             return float('inf')
         if relative(item) in WARP:
-            return WARP_COMPILE_S + sum(FILE_SECONDS[path] for path in WARP)
+            return sum(FILE_SECONDS[path] for path in WARP)
         return FILE_SECONDS.get(relative(item), 0)
 
     for item in items:
