@@ -49,15 +49,16 @@ DRIVER = textwrap.dedent("""
     from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Imu, JointState
 
-    NAMES, POSITION, VELOCITY, GYRO, ACCEL, SCHEDULE, DURATION = ast.literal_eval(sys.argv[1])
+    NAMES, POSITION, VELOCITY, GYRO, ACCEL, SCHEDULE, DURATION, SUBSCRIBERS = \
+        ast.literal_eval(sys.argv[1])
     rclpy.init()
     node = Node('fake_rover_drivers')
     reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
     joints_pub = node.create_publisher(JointState, 'joint_states', reliable)
     imu_pub = node.create_publisher(Imu, 'imu', qos_profile_sensor_data)
     deadline = time.monotonic() + 60.0
-    while (joints_pub.get_subscription_count() < 1 or imu_pub.get_subscription_count() < 1) \\
-            and time.monotonic() < deadline:
+    while (joints_pub.get_subscription_count() < SUBSCRIBERS[0]
+           or imu_pub.get_subscription_count() < SUBSCRIBERS[1]) and time.monotonic() < deadline:
         time.sleep(0.05)
     time.sleep(0.3)
     print('driver publishing', time.monotonic(), flush=True)
@@ -158,9 +159,12 @@ class Controller:
                    self.probe.spin, f'{text!r} in the controller log')
         assert self.process.poll() is None, self.log()
 
-    def start_driver(self, schedule=((0.0, LEVEL),), duration_s=10.0):
+    def start_driver(self, schedule=((0.0, LEVEL),), duration_s=10.0, subscribers=(1, 1)):
+        """The fake drivers, publishing once ``subscribers`` (joint states, IMU) have matched:
+        a test whose probe listens to a topic too counts it, or the drivers may start
+        before the controller has matched that topic."""
         spec = repr((list(ACTUATED_JOINTS), POSITION, VELOCITY, GYRO, ACCEL,
-                     [(t, list(q)) for t, q in schedule], duration_s))
+                     [(t, list(q)) for t, q in schedule], duration_s, list(subscribers)))
         self.driver = subprocess.Popen([sys.executable, '-c', DRIVER, spec],
                                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                        text=True)
@@ -358,7 +362,7 @@ def test_tilt_stop_latches_until_rearmed(tmp_path):
     refused = accepted = rearmed_at = None
     try:
         node.wait_log('armed: the policy drives')
-        node.start_driver(schedule, duration_s=9.0)
+        node.start_driver(schedule, duration_s=9.0, subscribers=(1, 2))  # the probe's /imu
         while node.driver.poll() is None:
             node.spin_for(0.05)
             if refused is None and held_for(True, 0.5):
