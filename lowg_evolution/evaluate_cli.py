@@ -136,14 +136,8 @@ def check_arguments(args) -> None:
         raise UserError(f'--graphs must be in [1, 64], got {args.graphs}')
     if args.transfer and args.task is None:
         raise UserError('--transfer needs --task (the task to test the genomes on)')
-    if args.device is not None and args.physics != 'warp':
-        raise UserError('--device needs --physics warp (MuJoCo C runs on the CPU)')
-    if args.physics == 'warp':
-        if args.graph or args.ray:
-            raise UserError(f"--physics warp runs the episodes on one device; "
-                            f"{'--graph' if args.graph else '--ray'} runs them on MuJoCo C: "
-                            'choose one')
-        args.device = check_warp(args.device, 'lowg-evaluate')
+    args.device = check_warp(args.physics, args.device, 'lowg-evaluate',
+                             {'--graph': args.graph, '--ray': bool(args.ray)})
     seen = set()
     for path in args.genome:
         key = os.path.abspath(path)

@@ -267,19 +267,15 @@ class Evolution:
         """Test ``genome`` on ``final_episodes`` episodes; write and return final.json."""
         cfg = self.config
         seeds = episode_seeds(cfg.seed, 0, cfg.final_episodes, PURPOSE_FINAL)
-        if isinstance(evaluator, BatchEvaluator) and evaluator.on_warp:
-            evaluator = self._reference_evaluator()  # the final test is MuJoCo C's
-            try:
-                result = evaluator.evaluate(genome[None], seeds, gait=True)
-            finally:
-                evaluator.close()
-            gait = result.gait
-        elif isinstance(evaluator, BatchEvaluator):
+        if isinstance(evaluator, BatchEvaluator) and not evaluator.on_warp:
             result = evaluator.evaluate(genome[None], seeds, gait=True)
+            gait = result.gait
+        elif isinstance(evaluator, BatchEvaluator):  # Warp: the final test is MuJoCo C's
+            result = self._headless_test(genome, seeds)
             gait = result.gait
         else:  # Ray, the ROS graph: the same returns; the gait from the headless reference
             result = evaluator.evaluate(genome[None], seeds)
-            gait = self._headless_gait(genome, seeds)
+            gait = self._headless_test(genome, seeds).gait
         returns = result.returns[0]
         final = {'task': cfg.task, 'arch': cfg.arch, 'algo': cfg.algo,
                  'fitness': cfg.fitness,
@@ -296,17 +292,14 @@ class Evolution:
         self.run_dir.write_final(final)
         return final
 
-    def _reference_evaluator(self) -> BatchEvaluator:
-        """A headless MuJoCo C evaluator of this run's task: the reference physics."""
+    def _headless_test(self, genome: np.ndarray, seeds: np.ndarray):
+        """``genome`` on ``seeds`` with its gait, headless on MuJoCo C: the reference."""
         cfg = self.config
-        return BatchEvaluator(
+        evaluator = BatchEvaluator(
             cfg.task if self.task_definition.is_default else self.task_definition,
             self.policy, threads=cfg.threads, reset_noise_scale=cfg.reset_noise_scale,
             steps=cfg.steps)
-
-    def _headless_gait(self, genome: np.ndarray, seeds: np.ndarray):
-        evaluator = self._reference_evaluator()
         try:
-            return evaluator.evaluate(genome[None], seeds, gait=True).gait
+            return evaluator.evaluate(genome[None], seeds, gait=True)
         finally:
             evaluator.close()

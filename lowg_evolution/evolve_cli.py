@@ -146,12 +146,8 @@ def _check_resume_generations(out: Path, config) -> None:
 def _run(args, config) -> int:
     if args.resume:
         _check_resume_generations(args.out, config)
-    if config.physics == 'warp':
-        if args.graph or args.ray:
-            raise UserError(f"--physics warp steps the generations on one device; "
-                            f"{'--graph' if args.graph else '--ray'} evaluates on MuJoCo C: "
-                            'choose one')
-        check_warp(config.device)
+    check_warp(config.physics, config.device, 'lowg-evolve',
+               {'--graph': args.graph, '--ray': bool(args.ray)})
     factory = graph_factory(args.attach, args.graphs) if args.graph else None
     if args.ray:  # Ray is imported only here
         from lowg_evolution.ray_evaluation import ray_evaluator_factory, stderr_note

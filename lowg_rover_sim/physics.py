@@ -89,7 +89,7 @@ class BatchPhysics:
 
     def start(self, i: int, qpos: np.ndarray, qvel: np.ndarray, buf: StepBuffers) -> None:
         """Environment ``i`` starts in (qpos, qvel): reset, set, ``mj_forward``."""
-        d = _forwarded(self.model, self._scratch, qpos, qvel)
+        d = forwarded(self.model, self._scratch, qpos, qvel)
         mujoco.mj_getState(self.model, d, self.rows[i], INTEGRATION)
         self.batch.warning[i] = 0
         buf.sensordata[i] = buf.sensor_max[i] = d.sensordata
@@ -171,7 +171,7 @@ class ThreadedPhysics:
         return time.perf_counter() - t0
 
     def start(self, i: int, qpos: np.ndarray, qvel: np.ndarray, buf: StepBuffers) -> None:
-        d = _forwarded(self.model, self._datas[0], qpos, qvel)
+        d = forwarded(self.model, self._datas[0], qpos, qvel)
         mujoco.mj_getState(self.model, d, self.rows[i], INTEGRATION)
         buf.main_xpos[i] = d.xpos[self.main_body]
         buf.sensordata[i] = d.sensordata
@@ -187,8 +187,9 @@ class ThreadedPhysics:
             self._pool = None
 
 
-def _forwarded(m: mujoco.MjModel, d: mujoco.MjData, qpos, qvel) -> mujoco.MjData:
-    """``d`` reset to (qpos, qvel) and forward-computed, as Gymnasium's ``set_state``."""
+def forwarded(m: mujoco.MjModel, d: mujoco.MjData, qpos, qvel) -> mujoco.MjData:
+    """``d`` reset to (qpos, qvel) and forward-computed, as Gymnasium's ``set_state`` (every
+    backend starts an episode so, :mod:`lowg_rover_sim.warp_physics` too)."""
     mujoco.mj_resetData(m, d)
     d.qpos[:] = qpos
     d.qvel[:] = qvel

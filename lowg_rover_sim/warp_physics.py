@@ -39,6 +39,7 @@ import time
 import mujoco
 import numpy as np
 
+from lowg_rover_sim.physics import forwarded
 from lowg_rover_sim.task_base import StepBuffers, Task
 
 CONTACTS_PER_WORLD = 64
@@ -59,6 +60,11 @@ def parse_device(device: str | None) -> str:
     raise ValueError(f"device must be 'cpu', 'cuda' or 'cuda:N', got {device!r}")
 
 
+def _missing_extra(detail) -> ImportError:
+    return ImportError("--physics warp needs the 'gpu' extra: pip install -e '.[gpu]' "
+                       f'({detail})')
+
+
 def import_warp():
     """(warp, mujoco_warp), or ImportError with the install line."""
     try:
@@ -67,8 +73,7 @@ def import_warp():
         warp.config.log_level = warp.LOG_WARNING  # no banner, no per-module compile lines
         import mujoco_warp
     except ImportError as error:
-        raise ImportError("--physics warp needs the 'gpu' extra: pip install -e '.[gpu]' "
-                          f'(mujoco-warp and warp-lang; {error})') from None
+        raise _missing_extra(f'mujoco-warp and warp-lang; {error}') from None
     return warp, mujoco_warp
 
 
@@ -121,7 +126,7 @@ class WarpPhysics:
         self._kernel = _sensor_max_kernel(wp)
         self._graph = None
         self._replay = bool(graph)
-        self._eager_steps = 0  # the first control step runs eagerly: it loads the kernels
+        self._loaded = False  # the first control step runs eagerly: it loads the kernels
 
     def bind(self, buf: StepBuffers) -> None:
         """The buffers' time, qpos and qvel are this backend's host state."""
@@ -155,9 +160,9 @@ class WarpPhysics:
             d.qacc_warmstart.zero_()
             d.overflow.zero_()
             self._peak.fill_(-np.inf)
-            if self._eager_steps == 0 or not self._replay:
+            if not (self._loaded and self._replay):
                 self._physics_steps()
-                self._eager_steps += 1
+                self._loaded = True
             else:
                 if self._graph is None:  # the kernels are loaded: capture, then replay
                     with wp.ScopedCapture() as capture:
@@ -182,10 +187,7 @@ class WarpPhysics:
 
     def start(self, i: int, qpos: np.ndarray, qvel: np.ndarray, buf: StepBuffers) -> None:
         """Environment ``i`` starts in (qpos, qvel): reset, set, ``mj_forward`` (MuJoCo C)."""
-        m, d = self.model, self._scratch
-        mujoco.mj_resetData(m, d)
-        d.qpos[:], d.qvel[:] = qpos, qvel
-        mujoco.mj_forward(m, d)
+        d = forwarded(self.model, self._scratch, qpos, qvel)
         buf.qpos[i], buf.qvel[i] = d.qpos, d.qvel
         buf.time_s[i] = self._clock[i] = d.time
         self._ctrl_host[i] = 0.0
@@ -214,11 +216,9 @@ def check_device(device: str | None) -> str:
     try:
         import warp as wp
     except ImportError as error:
-        raise ImportError("--physics warp needs the 'gpu' extra: pip install -e '.[gpu]' "
-                          f'(mujoco-warp and warp-lang; {error})') from None
+        raise _missing_extra(f'mujoco-warp and warp-lang; {error}') from None
     if importlib.util.find_spec('mujoco_warp') is None:
-        raise ImportError("--physics warp needs the 'gpu' extra: pip install -e '.[gpu]' "
-                          '(mujoco-warp is not installed)')
+        raise _missing_extra('mujoco-warp is not installed')
     wp.config.log_level = wp.LOG_WARNING
     if device != 'cpu':
         count = wp.get_cuda_device_count()

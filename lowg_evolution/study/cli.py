@@ -25,7 +25,7 @@ from lowg_evolution.study.records import read_manifest
 from lowg_evolution.study.runner import run_study
 from lowg_evolution.study.spec import load_study
 from lowg_evolution.warp_check import check_warp
-from lowg_rover_sim.base.cli import cli_errors, ros_args_stripped, UserError
+from lowg_rover_sim.base.cli import cli_errors, ros_args_stripped
 from lowg_rover_sim.config import PHYSICS
 
 
@@ -117,13 +117,8 @@ def _command(args, argv) -> int:
     if args.command == 'run':
         study = load_study(args.study)
         study.runs(args.preset)  # the preset is checked before anything is written
-        if args.device is not None and args.physics != 'warp':
-            raise UserError('--device needs --physics warp (MuJoCo C runs on the CPU)')
-        if args.physics == 'warp':
-            if args.ray:
-                raise UserError('--physics warp and --ray exclude each other (Ray workers '
-                                'run MuJoCo C)')
-            args.device = check_warp(args.device, 'lowg-study')
+        args.device = check_warp(args.physics, args.device, 'lowg-study',
+                                 {'--ray': bool(args.ray)})
         for what in study.empty_in(args.preset):
             print(f'lowg-study: note: the {what} matches no run of preset {args.preset}; '
                   'the report shows it empty', file=sys.stderr)

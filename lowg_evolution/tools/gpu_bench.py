@@ -59,10 +59,9 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _generation(policy, genomes, seeds, steps, **physics) -> dict:
+def _generation(task, policy, genomes, seeds, steps, **physics) -> dict:
     timed = TimedMakeVec()
-    evaluator = BatchEvaluator(physics.pop('task'), policy, steps=steps, env_factory=timed,
-                               **physics)
+    evaluator = BatchEvaluator(task, policy, steps=steps, env_factory=timed, **physics)
     try:
         t0 = time.perf_counter()
         result = evaluator.evaluate(genomes, seeds)
@@ -99,7 +98,7 @@ def main(argv=None) -> int:
     for name in ('population', 'episodes', 'steps'):
         if getattr(args, name) < 1:
             raise UserError(f'--{name} must be >= 1, got {getattr(args, name)}')
-    device = check_warp(args.device, 'gpu_bench')
+    device = check_warp('warp', args.device, 'gpu_bench', {})
     from lowg_rover_sim.tasks import make_task
 
     spec = make_task(args.task)
@@ -109,9 +108,9 @@ def main(argv=None) -> int:
     say = (lambda *a: None) if args.json else (lambda *a: print(*a, flush=True))
     say(f'{args.arch} on {args.task}: {args.population} x {args.episodes} episodes of up to '
         f'{args.steps} steps on Warp {device}')
-    _generation(policy, genomes[:1], seeds[:1], 2, task=args.task, physics='warp',
-                device=device)  # loads the kernels before anything is timed
-    warp = _generation(policy, genomes, seeds, args.steps, task=args.task, physics='warp',
+    # loads the kernels before anything is timed
+    _generation(args.task, policy, genomes[:1], seeds[:1], 2, physics='warp', device=device)
+    warp = _generation(args.task, policy, genomes, seeds, args.steps, physics='warp',
                        device=device)
     say(f"generation: {warp['env_steps_per_s']:,.0f} env steps/s ({warp['wall_s']:.1f} s)")
     physics = _physics_only(args.task, seeds, args.population, args.steps, device)
@@ -128,7 +127,7 @@ def main(argv=None) -> int:
            'warp_generation': warp, 'warp_physics_only': physics,
            'generation_to_physics_only': ratio, 'epoch_s': epoch_s, 'thesis_shape': thesis}
     if args.mujoco:
-        mujoco = _generation(policy, genomes, seeds, args.steps, task=args.task,
+        mujoco = _generation(args.task, policy, genomes, seeds, args.steps,
                              threads=args.threads)
         out['mujoco_generation'] = mujoco
         out['warp_to_mujoco'] = warp['env_steps_per_s'] / mujoco['env_steps_per_s']
