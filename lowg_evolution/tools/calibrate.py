@@ -13,8 +13,16 @@ each on the same ``--episodes`` episodes as generation 0 of a run with ``--seed`
 prints per world and architecture the median fitness, its quartiles, how many genomes
 score positive, and the gait verdict most of their episodes got; then, per world, the
 return of a zero command (every effort 0) on the same episodes: what standing still
-scores; then whether the three points of the thesis' landscape hold there
-(:func:`thesis_landscape`). The last line is JSON with ``--json``.
+scores, and how many control steps it lasts; then whether the three points of the thesis'
+landscape hold there (:func:`thesis_landscape`). The last line is JSON with ``--json``.
+
+Beside each architecture it says when its random controllers first act
+(:func:`first_actions`): in how many episodes the controller sent a nonzero effort before
+the episode ended, and the median control step of that first effort. A random SNN starts
+at rest and its three spiking strata integrate before its first output spike (thesis
+2.3.1), so on a world where a rover that does nothing falls within a few dozen steps it
+can be silent for its whole episode, and then it scores exactly what the zero command
+scores.
 """
 import argparse
 import json
@@ -66,11 +74,44 @@ def zero_command(definition, seeds: np.ndarray, steps: int | None) -> dict:
                       info['failure'])
             if env.episode_done.all():
                 break
-        summary = summarise(gait.episodes())
+        episodes = gait.episodes()
+        summary = summarise(episodes)
         return {'median': float(np.median(returns)), 'verdict': summary['verdict'],
-                'distance_m': summary['distance_m']['median']}
+                'distance_m': summary['distance_m']['median'],
+                'steps': float(np.median([e['steps'] for e in episodes]))}
     finally:
         env.close()
+
+
+def first_actions(definition, policy, population: np.ndarray, seeds: np.ndarray,
+                  steps: int | None, threads: int | None) -> dict:
+    """When the controllers of ``population (P, G)`` first act on the episodes ``seeds``
+    (the rows laid out as the evaluator lays them: ``P`` x ``E``, individual-major).
+
+    Returns ``acted`` (episodes with a nonzero effort before the episode ended),
+    ``episodes`` (``P * E``) and ``median_step`` (the median 0-based control step of the
+    first nonzero effort over the episodes that acted; None if none did).
+    """
+    from lowg_snn_controller.policy import RowController
+
+    rows = population.shape[0] * seeds.size
+    env = make_vec(definition, rows, num_threads=threads, autoreset=False)
+    try:
+        obs, _ = env.reset(seed=np.tile(seeds, population.shape[0]).tolist())
+        controller = RowController(policy, population, seeds.size)
+        first = np.full(rows, -1)
+        for step in range(steps or env.task.max_episode_steps):
+            actions = controller.act(obs)
+            live = ~env.episode_done
+            first[live & (first < 0) & np.any(actions != 0, axis=1)] = step
+            obs, *_ = env.step(actions)
+            if env.episode_done.all() or (first >= 0).all():
+                break
+    finally:
+        env.close()
+    acted = first[first >= 0]
+    return {'acted': int(acted.size), 'episodes': rows,
+            'median_step': float(np.median(acted)) if acted.size else None}
 
 
 def random_population(definition, arch: str, genomes: int, seeds: np.ndarray, seed: int,
@@ -87,11 +128,12 @@ def random_population(definition, arch: str, genomes: int, seeds: np.ndarray, se
     fitness = result.fitness()
     episodes = [e for individual in result.gait for e in individual]
     summary = summarise(episodes)
+    acts = first_actions(definition, policy, population, seeds, steps, threads)
     return {'median': float(np.median(fitness)), 'q25': float(np.quantile(fitness, 0.25)),
             'q75': float(np.quantile(fitness, 0.75)), 'best': float(fitness.max()),
             'positive': int((fitness > 0).sum()), 'genomes': genomes,
             'verdicts': summary['verdicts'],
-            'mean_action_sq': summary['mean_action_sq']['median']}
+            'mean_action_sq': summary['mean_action_sq']['median'], 'first_action': acts}
 
 
 def thesis_landscape(row: dict, archs) -> dict:
@@ -167,12 +209,16 @@ def main(argv=None) -> int:
                                               args.seed, args.steps, args.threads,
                                               controller)
             verdicts = ', '.join(f'{k} {v}' for k, v in r['verdicts'].items() if v)
+            acts = r['first_action']
+            when = '' if acts['median_step'] is None else \
+                f', the first at step {acts["median_step"]:.0f} (median)'
             print(f'{task:<24} {arch:<5} {r["median"]:>9.1f} {r["q25"]:>9.1f} '
                   f'{r["q75"]:>9.1f} {r["best"]:>9.1f} {r["positive"]:>4}/{r["genomes"]:<4}  '
-                  f'{verdicts}', flush=True)
+                  f'{verdicts}; acts in {acts["acted"]}/{acts["episodes"]} episodes{when}',
+                  flush=True)
         z = row['zero_command'] = zero_command(definition, seeds, args.steps)
         print(f'{task:<24} {"zero":<5} {z["median"]:>9.1f}  (every effort 0: '
-              f'{z["verdict"]}, {z["distance_m"]:.2f} m)', flush=True)
+              f'{z["verdict"]}, {z["distance_m"]:.2f} m, {z["steps"]:.0f} steps)', flush=True)
         met = row['thesis_landscape'] = thesis_landscape(row, args.archs)
         snn = f' ({row["snn"]["positive"]}/{args.genomes})' if 'snn' in row else ''
         print(f"{task:<24} the thesis' landscape: random medians below 0: "

@@ -96,13 +96,17 @@ def test_the_calibration_command_measures_a_regime(capsys):
     assert moon['rnn']['genomes'] == 3 and moon['rnn']['median'] < 0
     assert moon['zero_command']['verdict'] == 'falls'  # no passive stiffness: it collapses
     assert moon['zero_command']['median'] < 0          # and a fall costs
+    assert moon['zero_command']['steps'] < 150         # before the episode's cap
+    # a random RNN acts from its first step
+    assert moon['rnn']['first_action'] == {'acted': 3, 'episodes': 3, 'median_step': 0.0}
     assert moon['thesis_landscape'] == {'medians_negative': True, 'few_snn_positive': None,
                                         'zero_command_negative': True}
 
 
 def test_the_calibration_takes_controller_overrides(capsys):
-    """The random SNN of the default weight scale is silent (it scores what a zero command
-    scores); at three times the scale it acts, and scores otherwise."""
+    """The random SNN of the default weight scale is silent (it sends no effort before the
+    rover is down, and scores what a zero command scores); at three times the scale it acts
+    from its first step, and scores otherwise."""
     def snn(*flags):
         assert calibrate_main(['--fitness', 'thesis', '--tasks', 'moon', '--archs', 'snn',
                                '--genomes', '3', '--episodes', '1', '--steps', '150',
@@ -113,6 +117,9 @@ def test_the_calibration_takes_controller_overrides(capsys):
     acting = snn('--controller', 'common.weight_init_scale=3')
     assert silent['snn']['median'] == silent['zero_command']['median']
     assert silent['snn']['positive'] == 0 and not silent['thesis_landscape']['few_snn_positive']
+    assert silent['snn']['first_action'] == {'acted': 0, 'episodes': 3, 'median_step': None}
+    assert acting['tasks']['moon']['snn']['first_action'] == {'acted': 3, 'episodes': 3,
+                                                             'median_step': 0.0}
     assert acting['controller'] == {'common': {'weight_init_scale': 3}}
     assert acting['tasks']['moon']['snn']['median'] != silent['snn']['median']
     assert calibrate_main(['--archs', 'snn', '--controller', 'snn.colour=3']) == 2
