@@ -66,7 +66,7 @@ def test_every_shipped_study_and_preset_validates(path):
             assert c['population'] == 100
     generations = {'benchmarks': 400, 'low_gravity': 500, 'ceres_low_movement_cost': 100,
                    'grid_search': 50, 'epoch_timing': 100, 'thesis_question': 500,
-                   'thesis_question_mars': 500,
+                   'thesis_question_mars': 500, 'walk_question': 500,
                    'snn_ablation': 500}[path.stem]
     assert {r.config['generations'] for r in thesis} == {generations}
 
