@@ -46,7 +46,7 @@ from lowg_rover_sim.tasks import make_task
 from lowg_rover_sim.vec_env import make_vec
 from lowg_snn_controller import make_policy
 from lowg_snn_controller.config import effective_config
-from lowg_snn_controller.policy import ARCHITECTURES
+from lowg_snn_controller.policy import ARCHITECTURES, RowController
 
 ARCHS = tuple(ARCHITECTURES)
 
@@ -92,8 +92,6 @@ def first_actions(definition, policy, population: np.ndarray, seeds: np.ndarray,
     ``episodes`` (``P * E``) and ``median_step`` (the median 0-based control step of the
     first nonzero effort over the episodes that acted; None if none did).
     """
-    from lowg_snn_controller.policy import RowController
-
     rows = population.shape[0] * seeds.size
     env = make_vec(definition, rows, num_threads=threads, autoreset=False)
     try:
