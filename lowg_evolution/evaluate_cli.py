@@ -25,7 +25,6 @@ from pathlib import Path
 import sys
 
 import numpy as np
-from scipy import stats
 
 from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
 from lowg_evolution.warp_check import check_warp
@@ -281,6 +280,8 @@ def evaluate_genomes(paths, task, episodes, seed, steps=None, threads=None, grap
 
 def welch_pvalues(results: dict) -> dict:
     """Welch's t-test p-value between each pair of genomes' returns."""
+    from scipy import stats  # here: scipy.stats costs a second at every command's start
+
     out = {}
     for a, b in combinations(results, 2):
         ra, rb = np.array(results[a]['returns']), np.array(results[b]['returns'])
