@@ -23,6 +23,10 @@ episode of its evaluation ended by a non-finite action or unstable physics, or i
 no fitness; the optimizer was told the mean return of what it ran). Read it with
 ``np.load(path, allow_pickle=False)``.
 
+``fitness.png`` is redrawn at the end of an epoch and every tenth generation, at most
+every :data:`PLOT_INTERVAL_S` seconds, and always after the last generation (drawing it
+costs about half a second: most of a run of a few seconds, nothing in a real one).
+
 A checkpoint of generation 0 is written before the first evaluation; after every
 generation ``best.npz``, ``history.csv``, ``population_fitness.npz`` and
 ``checkpoint.npz`` are rewritten atomically. ``resume`` continues from the checkpoint
@@ -57,6 +61,8 @@ __all__ = ['Evolution', 'RunResult', 'PURPOSE_EVALUATION', 'PURPOSE_RETEST', 'PU
            'read_checkpoint', 'RunDirError', 'saved_config']
 
 PURPOSE_EVALUATION, PURPOSE_RETEST, PURPOSE_FINAL = 0, 1, 2
+PLOT_INTERVAL_S = 30.0
+"""Least wall time between two redrawings of ``fitness.png`` during a run."""
 
 
 @dataclass
@@ -101,6 +107,7 @@ class Evolution:
         self.optimizer = self._make_optimizer()  # refuses bad hyperparameters before any work
         self.saving = False  # True while a generation's files are written: see run()
         self._plotted = -1  # how many history rows fitness.png shows
+        self._plotted_at = -float('inf')  # time.perf_counter() of the last redrawing
         self.run_dir = RunDirectory(self.out_dir, config, self.policy, self.task_record)
         self.resume_from = self.run_dir.prepare(resume, force, self.optimizer)
 
@@ -127,6 +134,7 @@ class Evolution:
         evaluator = self.evaluator = self._make_evaluator()
         bar = self._progress_bar(state.generation) if progress else None
         t_start = time.perf_counter() - (state.rows[-1]['wall_s'] if state.rows else 0.0)
+        self._plotted_at = time.perf_counter()
         try:
             while state.generation < cfg.generations and not state.stopped:
                 generation = state.generation
@@ -136,7 +144,9 @@ class Evolution:
                 row = self._history_row(state, fitness, current, retest_best, t_start)
                 state.generation += 1
                 self._save_generation(state, best_genome, best_fitness)
-                if retest_best != '' or generation + 1 == cfg.generations or generation % 10 == 0:
+                due = (retest_best != '' or generation % 10 == 0) and \
+                    time.perf_counter() - self._plotted_at >= PLOT_INTERVAL_S
+                if due or generation + 1 == cfg.generations:
                     self._plot(state.rows)
                 if should_stop is not None and should_stop():
                     raise KeyboardInterrupt
@@ -164,7 +174,7 @@ class Evolution:
         self.saving = True
         try:
             self.run_dir.plot(rows)
-            self._plotted = len(rows)
+            self._plotted, self._plotted_at = len(rows), time.perf_counter()
             gc.collect()
         finally:
             self.saving = False

@@ -46,6 +46,25 @@ def test_a_run_leaves_its_directory(tmp_path, capsys):
     assert 'final test on 100 episodes' in capsys.readouterr().out
 
 
+@pytest.mark.parametrize('interval_s, plotted_after', [
+    (0.0, [1, 2, 4, 5]),  # generation 0, the epoch ends (2 and 4), the last generation
+    (3600.0, [5]),        # a run shorter than the interval: once, at its end
+])
+def test_fitness_png_is_redrawn_at_most_every_interval(tmp_path, monkeypatch, interval_s,
+                                                        plotted_after):
+    import lowg_evolution.evolution as evolution
+    import lowg_evolution.run_dir as run_dir
+
+    plotted, plot = [], run_dir.RunDirectory.plot
+    monkeypatch.setattr(evolution, 'PLOT_INTERVAL_S', interval_s)
+    monkeypatch.setattr(run_dir.RunDirectory, 'plot',
+                        lambda self, rows: plotted.append(len(rows)) or plot(self, rows))
+    assert run_cli(tmp_path / 'run', '--algo', 'de', '--generations', '5',
+                   '--final-episodes', '2') == 0
+    assert plotted == plotted_after
+    assert (tmp_path / 'run' / 'fitness.png').is_file()
+
+
 # Evaluations after each of 3 generations (population 12, epoch 2): GA evaluates its 11
 # mutants (the elite's fitness is known), DE its 12 trials, NES/CMA-ES their 12 samples and
 # the new centre (on the re-test episodes; NES's first centre is the best of the initial
