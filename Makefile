@@ -16,12 +16,19 @@ venv: $(STAMP)
 # pip compiles every module here, on purpose: the environment may set
 # PYTHONDONTWRITEBYTECODE, and then a module pip did not compile is compiled again by every
 # process that imports it (tried with --no-compile on 2026-12-24: the suite crawled)
+# setup.py's KERNEL_REQUIRES and GPU_REQUIRES, quoted for the shell: what MuJoCo Warp's
+# kernel compile imports
+KERNEL_DEPS = $(shell $(PYTHON) -c "import ast; tree = ast.parse(open('setup.py').read()); \
+  print(' '.join(repr(r) for node in tree.body if isinstance(node, ast.Assign) \
+  and getattr(node.targets[0], 'id', '') in ('KERNEL_REQUIRES', 'GPU_REQUIRES') \
+  for r in ast.literal_eval(node.value)))")
+
 $(STAMP): setup.py setup.cfg
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[gpu]'
-	@# MuJoCo Warp compiles its kernels (about 40 s of one core, once per machine: Warp's
-	@# kernel cache) while pip installs the rest on the other core
+	$(BIN)/pip install --quiet $(KERNEL_DEPS)
+	@# MuJoCo Warp compiles its kernels from the source tree (about 30 s of one core, once
+	@# per machine: Warp's kernel cache) while pip installs the rest on the other core
 	$(BIN)/python -m lowg_rover_sim.warp_physics > $(VENV)/warp-kernels.log 2>&1 & \
 	  $(BIN)/pip install --quiet -e '.[ros,test,gpu]'; installed=$$?; wait; exit $$installed
 	touch $(STAMP)

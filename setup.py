@@ -15,6 +15,18 @@ EXECUTABLES = {
     'lowg_rover_sim': ('sim', 'bench', 'record', 'render'),
 }
 
+#: what `python -m lowg_rover_sim.warp_physics` (the MuJoCo Warp kernel compile) imports:
+#: `make venv` installs these (and GPU_REQUIRES) first, then compiles the kernels while pip
+#: installs the rest
+KERNEL_REQUIRES = [
+    'numpy>=1.26,<3',
+    'mujoco>=4.0.1,<5',  # mujoco.batch (lowg_rover_sim.physics)
+    'pyyaml>=6,<7',
+    'numba>=0.60,<1',
+]
+#: --physics warp (lowg_rover_sim.warp_physics): MuJoCo Warp; tested on 4.2.0 / 1.20.1
+GPU_REQUIRES = ['mujoco-warp>=4.2,<4.3', 'warp-lang>=1.20,<1.21']
+
 data_files = [
     ('share/ament_index/resource_index/packages', [f'resource/{p}' for p in ROS_PACKAGES]),
 ]
@@ -37,15 +49,11 @@ setup(
     packages=find_packages(include=[f'{p}*' for p in ROS_PACKAGES]),
     data_files=data_files,
     zip_safe=False,
-    install_requires=[
-        'numpy>=1.26,<3',
+    install_requires=KERNEL_REQUIRES + [
         'scipy>=1.11,<2',
-        'mujoco>=4.0.1,<5',  # mujoco.batch (lowg_rover_sim.physics)
         'gymnasium[mujoco]>=1.1,<2',
-        'pyyaml>=6,<7',
         'rosbags>=0.10,<0.12',
         'cma>=4,<5',
-        'numba>=0.60,<1',
         'matplotlib>=3.8,<4',
         'tqdm>=4.66,<5',
         'threadpoolctl>=3.1,<4',  # one BLAS thread while evaluating (evaluation.py)
@@ -56,8 +64,7 @@ setup(
         'ros': ['ros-jazzy-rclpy[fastrtps]==7.1.6', 'ros-jazzy-common-interfaces>=5.3,<6'],
         # --ray (lowg_evolution.ray_evaluation): plain ray, no dashboard; tested on 2.61
         'ray': ['ray>=2.50,<2.62'],
-        # --physics warp (lowg_rover_sim.warp_physics): MuJoCo Warp; tested on 4.2.0 / 1.20.1
-        'gpu': ['mujoco-warp>=4.2,<4.3', 'warp-lang>=1.20,<1.21'],
+        'gpu': GPU_REQUIRES,
         'test': ['pytest>=8,<10', 'pytest-timeout>=2.3,<3', 'pytest-xdist>=3.6,<4',
                  'ruff>=0.6,<1',
                  'colcon-common-extensions>=0.3,<0.4', 'ray>=2.50,<2.62'],
