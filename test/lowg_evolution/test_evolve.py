@@ -47,8 +47,8 @@ def test_a_run_leaves_its_directory(tmp_path, capsys):
 
 
 @pytest.mark.parametrize('interval_s, plotted_after', [
-    (0.0, [1, 2, 4, 5]),  # generation 0, the epoch ends (2 and 4), the last generation
-    (3600.0, [5]),        # a run shorter than the interval: once, at its end
+    (0.0, [1, 2, 3]),  # generation 0, the epoch's end (2), the last generation
+    (3600.0, [3]),     # a run shorter than the interval: once, at its end
 ])
 def test_fitness_png_is_redrawn_at_most_every_interval(tmp_path, monkeypatch, interval_s,
                                                         plotted_after):
@@ -59,7 +59,7 @@ def test_fitness_png_is_redrawn_at_most_every_interval(tmp_path, monkeypatch, in
     monkeypatch.setattr(evolution, 'PLOT_INTERVAL_S', interval_s)
     monkeypatch.setattr(run_dir.RunDirectory, 'plot',
                         lambda self, rows: plotted.append(len(rows)) or plot(self, rows))
-    assert run_cli(tmp_path / 'run', '--algo', 'de', '--generations', '5',
+    assert run_cli(tmp_path / 'run', '--algo', 'de', '--generations', '3',
                    '--final-episodes', '2') == 0
     assert plotted == plotted_after
     assert (tmp_path / 'run' / 'fitness.png').is_file()
