@@ -14,6 +14,10 @@
 #            generations, re-test on 8 every 10; the final test on 100 episodes of 1000
 #            steps; five seeds, so that the verdict is the across-seed test): 30 runs of
 #            about 90 s each, two at a time.
+#   quick_awake - quick, with the Berland neurons' initial threshold at 0.1 instead of 1, so
+#            that every random SNN acts from its first step (docs/fitness.md: at 1 the
+#            random SNN's first output spike comes 35 to 65 steps in). The RNN and MLP do
+#            not read this setting: their runs repeat quick's, for the comparisons.
 #   smoke  - every configuration, two seeds, 2 generations of 12 on 50-step episodes.
 study: walk_question
 title: >-
@@ -47,6 +51,13 @@ presets:
     generations: 20
     epoch: 10
     retest_episodes: 8
+  quick_awake:      # quick, with the SNN's neurons starting at threshold 0.1 (default 1):
+    population: 16  # every random SNN then acts from step 0 (docs/fitness.md)
+    episodes: 4
+    generations: 20
+    epoch: 10
+    retest_episodes: 8
+    controller: {neurons: {berland: {initial_threshold: 0.1}}}
   smoke:
     seeds: [0, 1]
     population: 12
