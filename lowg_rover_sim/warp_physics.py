@@ -65,12 +65,20 @@ def _missing_extra(detail) -> ImportError:
                        f'({detail})')
 
 
-def import_warp():
-    """(warp, mujoco_warp), or ImportError with the install line."""
+def _import_warp_lang():
+    """warp (quiet), or ImportError with the install line."""
     try:
         import warp
+    except ImportError as error:
+        raise _missing_extra(f'mujoco-warp and warp-lang; {error}') from None
+    warp.config.log_level = warp.LOG_WARNING  # no banner, no per-module compile lines
+    return warp
 
-        warp.config.log_level = warp.LOG_WARNING  # no banner, no per-module compile lines
+
+def import_warp():
+    """(warp, mujoco_warp), or ImportError with the install line."""
+    warp = _import_warp_lang()
+    try:
         import mujoco_warp
     except ImportError as error:
         raise _missing_extra(f'mujoco-warp and warp-lang; {error}') from None
@@ -213,13 +221,9 @@ def check_device(device: str | None) -> str:
     import importlib.util
 
     device = parse_device(device)
-    try:
-        import warp as wp
-    except ImportError as error:
-        raise _missing_extra(f'mujoco-warp and warp-lang; {error}') from None
+    wp = _import_warp_lang()
     if importlib.util.find_spec('mujoco_warp') is None:
         raise _missing_extra('mujoco-warp is not installed')
-    wp.config.log_level = wp.LOG_WARNING
     if device != 'cpu':
         count = wp.get_cuda_device_count()
         index = int(device.partition(':')[2] or 0)
