@@ -13,9 +13,6 @@ export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 
 venv: $(STAMP)
 
-# pip compiles every module here, on purpose: the environment may set
-# PYTHONDONTWRITEBYTECODE, and then a module pip did not compile is compiled again by every
-# process that imports it (tried with --no-compile on 2026-12-24: the suite crawled)
 # setup.py's KERNEL_REQUIRES and GPU_REQUIRES, quoted for the shell: what MuJoCo Warp's
 # kernel compile imports
 KERNEL_DEPS = $(shell $(PYTHON) -c "import ast; tree = ast.parse(open('setup.py').read()); \
@@ -23,6 +20,9 @@ KERNEL_DEPS = $(shell $(PYTHON) -c "import ast; tree = ast.parse(open('setup.py'
   and getattr(node.targets[0], 'id', '') in ('KERNEL_REQUIRES', 'GPU_REQUIRES') \
   for r in ast.literal_eval(node.value)))")
 
+# pip compiles every module here, on purpose: the environment may set
+# PYTHONDONTWRITEBYTECODE, and then a module pip did not compile is compiled again by every
+# process that imports it (tried with --no-compile on 2026-12-24: the suite crawled)
 $(STAMP): setup.py setup.cfg
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
