@@ -17,8 +17,9 @@ variants:
 # Fitness regimes (thesis 4.5, 3.2, Appendix B): named landscapes a run is evolved on,
 # selected with `fitness: NAME` in a run config or a study, or `lowg-evolve --fitness NAME`.
 # Each holds overrides of the reward weights (RewardConfig) and of the rover's physics
-# (SimConfig, config/rover.yaml) over the defaults above. A run records the regime and
-# every resolved number in config.yaml, final.json and best.npz. Measure a regime with
+# (SimConfig, config/rover.yaml) over the defaults above, and may hold overrides for one
+# world (worlds: {NAME: {reward: ..., rover: ...}}; a variant takes its world's). A run
+# records the regime and every resolved number in config.yaml, final.json and best.npz. Measure a regime with
 #   python -m lowg_evolution.tools.calibrate --fitness NAME
 # (the random initial populations' fitness per architecture and world, and a zero command).
 fitness:
@@ -30,15 +31,25 @@ fitness:
   thesis:
     description: >-
       Calibrated to the landscape the thesis describes (4.5.2, Figs 26 and 31; it gives
-      no constants): the legs have no passive stiffness, so standing takes active
-      control of the motors and costs energy (ten times the default energy weight); a
-      fall costs 100 and ends the episode; a survival reward of 0.2 per step pays for
-      holding up. Random initial populations of every architecture then have negative
-      median fitness on Mars, the Moon and Ceres, the spiking networks' the least
-      negative, and a zero command falls and scores about -75 to -96. Measured:
-      docs/fitness.md.
-    reward: {energy_weight_earth: 5.0, survival_reward: 0.2, fall_cost: 100.0}
-    rover: {leg_stiffness_nm_per_rad: 0.0}
+      no constants), with constants per world as the thesis' worlds have their own fitness
+      functions (4.5): the legs' springs carry less than the rover's weight and their
+      damping slows the fold, so a rover that does nothing sinks and falls late in its
+      episode, and a controller that makes small corrections can stand; holding up pays
+      a survival reward, a fall costs 150 and ends the episode, effort costs energy.
+      Random initial populations of every architecture then have negative median fitness
+      on Mars, the Moon and Ceres, the spiking networks' the least negative and a few of
+      them (4 to 21 %) positive, more than of any other architecture, and a zero command
+      falls and scores -9 to -31. Measured: docs/fitness.md.
+    reward: {energy_weight_earth: 1.0, survival_reward: 0.2, fall_cost: 150.0}
+    rover: {leg_stiffness_nm_per_rad: 0.0, leg_damping_nms_per_rad: 40.0}
+    worlds:
+      mars:
+        rover: {leg_stiffness_nm_per_rad: 32.0}
+      moon:
+        rover: {leg_stiffness_nm_per_rad: 13.0}
+      ceres:
+        reward: {energy_weight_earth: 10.0, survival_reward: 0.45}
+        rover: {leg_stiffness_nm_per_rad: 1.0, leg_damping_nms_per_rad: 10.0}
   walk:
     description: >-
       A fitness for gaits (thesis 3.2's two-step idea, Appendix B): distance pays (100

@@ -42,8 +42,9 @@ EARTH_GRAVITY_MPS2 = 9.81
 
 __all__ = ['ConfigError', 'DEFAULT_EPISODE_STEPS', 'DEFAULT_FITNESS', 'EARTH_GRAVITY_MPS2',
            'FitnessRegime', 'load_fitness_regimes', 'load_sim_config', 'load_worlds', 'read_yaml',
-           'RewardConfig', 'SimConfig', 'variant_names', 'VariantSpec', 'WORLDS_ENV',
-           'world_names', 'WorldConfig', 'worlds_path', 'WorldSpec', 'WorldsFile']
+           'RegimeWorld', 'RewardConfig', 'SimConfig', 'variant_names', 'VariantSpec',
+           'WORLDS_ENV', 'world_names', 'world_of', 'WorldConfig', 'worlds_path', 'WorldSpec',
+           'WorldsFile']
 
 WORLDS_ENV = 'LOWG_WORLDS'
 """The environment variable that names another worlds file than ``config/worlds.yaml``
@@ -155,23 +156,48 @@ class VariantSpec:
 
 
 @dataclass(frozen=True)
-class FitnessRegime:
-    """A named fitness regime (``worlds.yaml``'s ``fitness`` section): overrides of the
-    reward weights and of the rover's physics (its passive legs, friction) that together
-    define the landscape a run is evolved on. Applied over ``reward`` and ``rover.yaml``;
-    a run's own ``reward``/``rover`` overrides apply over the regime."""
+class RegimeWorld:
+    """A fitness regime's overrides for one world (thesis 4.5: "each environment is
+    created with the same rover shape but different gravity and different fitness
+    functions"), applied over the regime's own."""
 
-    description: str = ''
-    """What the regime is for and how it was calibrated (one paragraph)."""
     reward: dict[str, Any] = field(default_factory=dict)
-    """Overrides of :class:`RewardConfig` (its field names)."""
+    """Overrides of :class:`RewardConfig` (its field names) on this world."""
     rover: dict[str, Any] = field(default_factory=dict)
-    """Overrides of :class:`SimConfig` (its field names)."""
+    """Overrides of :class:`SimConfig` (its field names) on this world."""
 
     def __post_init__(self):
         check_types(self)
         from_mapping(RewardConfig, self.reward, key='reward')
         from_mapping(SimConfig, self.rover, key='rover')
+
+
+@dataclass(frozen=True)
+class FitnessRegime:
+    """A named fitness regime (``worlds.yaml``'s ``fitness`` section): overrides of the
+    reward weights and of the rover's physics (its passive legs, friction) that together
+    define the landscape a run is evolved on. Applied over ``reward`` and ``rover.yaml``,
+    then a world's own (``worlds``; a variant takes its world's); a run's own
+    ``reward``/``rover`` overrides apply over the regime."""
+
+    description: str = ''
+    """What the regime is for and how it was calibrated (one paragraph)."""
+    reward: dict[str, Any] = field(default_factory=dict)
+    """Overrides of :class:`RewardConfig` (its field names), on every world."""
+    rover: dict[str, Any] = field(default_factory=dict)
+    """Overrides of :class:`SimConfig` (its field names), on every world."""
+    worlds: dict[str, RegimeWorld] = field(default_factory=dict)
+    """World name (a key of ``worlds``) -> overrides on that world alone."""
+
+    def __post_init__(self):
+        check_types(self)
+        from_mapping(RewardConfig, self.reward, key='reward')
+        from_mapping(SimConfig, self.rover, key='rover')
+
+    def world_overrides(self, world: str) -> RegimeWorld:
+        """The overrides on ``world`` (a world's name, not a variant's); none if it has
+        none."""
+        return self.worlds.get(world, RegimeWorld())
 
 
 @dataclass(frozen=True)
@@ -190,10 +216,15 @@ class WorldsFile:
 
     def __post_init__(self):
         check_types(self)
-        if DEFAULT_FITNESS in self.fitness and (self.fitness[DEFAULT_FITNESS].reward
-                                                or self.fitness[DEFAULT_FITNESS].rover):
+        default = self.fitness.get(DEFAULT_FITNESS)
+        if default and (default.reward or default.rover or default.worlds):
             raise invalid(f'fitness.{DEFAULT_FITNESS}',
                           'no overrides (the default regime is the weights above)', 'overrides')
+        for name, regime in self.fitness.items():
+            for world in regime.worlds:
+                if world not in self.worlds:
+                    raise invalid(f'fitness.{name}.worlds.{world}',
+                                  'a world of worlds: ' + ', '.join(self.worlds), world)
         for name, variant in self.variants.items():
             if variant.world not in self.worlds:
                 raise invalid(f'variants.{name}.world',
@@ -276,6 +307,12 @@ def load_fitness_regimes(path: Path | str | None = None) -> dict[str, FitnessReg
     return {DEFAULT_FITNESS: regimes.get(DEFAULT_FITNESS, FitnessRegime(
         description="The project's weights (RewardConfig and worlds.yaml's reward).")),
         **{k: v for k, v in regimes.items() if k != DEFAULT_FITNESS}}
+
+
+def world_of(task: str, path: Path | str | None = None) -> str:
+    """The world a task is on: its own name for a world, the varied world for a variant."""
+    variant = _worlds_file(path).variants.get(task)
+    return variant.world if variant else task
 
 
 def load_worlds(path: Path | str | None = None) -> dict[str, WorldConfig]:

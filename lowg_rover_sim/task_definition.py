@@ -9,7 +9,8 @@ settings a :class:`~lowg_rover_sim.rover_task.RoverTask` is built from, and :fun
 into the full record (every number) that a run directory and a genome file keep.
 
 The layers, lowest first: ``RewardConfig``/``SimConfig`` defaults, ``worlds.yaml``'s
-``reward`` and ``rover.yaml``, the regime's ``reward``/``rover``, the definition's
+``reward`` and ``rover.yaml``, the regime's ``reward``/``rover``, the regime's overrides
+for the task's world (``worlds``; a variant takes its world's), the definition's
 ``reward``/``rover``. The Gymnasium benchmarks keep Gymnasium's rewards: only the
 ``default`` regime and no overrides apply to them.
 
@@ -28,6 +29,7 @@ from lowg_rover_sim.config import (
     load_worlds,
     RewardConfig,
     SimConfig,
+    world_of,
     WorldConfig,
 )
 from lowg_rover_sim.spec import rover_task_names
@@ -92,11 +94,11 @@ def resolve(definition: TaskDefinition, *, sim_config: SimConfig | None = None,
     check(definition, rover_task=True, worlds_path=worlds_path)
     world = load_worlds(worlds_path)[definition.task]
     regime = load_fitness_regimes(worlds_path)[definition.fitness]
-    reward = from_mapping(RewardConfig, regime.reward, base=world.reward, key='reward')
-    reward = from_mapping(RewardConfig, dict(definition.reward), base=reward, key='reward')
-    sim = sim_config or load_sim_config()
-    sim = from_mapping(SimConfig, regime.rover, base=sim, key='rover')
-    sim = from_mapping(SimConfig, dict(definition.rover), base=sim, key='rover')
+    own = regime.world_overrides(world_of(definition.task, worlds_path))
+    reward, sim = world.reward, sim_config or load_sim_config()
+    for layer in (regime, own, definition):
+        reward = from_mapping(RewardConfig, dict(layer.reward), base=reward, key='reward')
+        sim = from_mapping(SimConfig, dict(layer.rover), base=sim, key='rover')
     return replace(world, reward=reward), sim
 
 

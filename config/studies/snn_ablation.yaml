@@ -1,6 +1,6 @@
 # Which of the spiking controller's own settings matters? A factorial ablation on the Moon
-# (SNN + DE, the thesis-calibrated fitness, where standing earns nothing and the rover
-# must move to score):
+# (SNN + DE, the thesis-calibrated fitness, where a rover that does nothing sinks and falls
+# and one that stands must correct its legs to score):
 #   - the spike-train length of the sine decoding (thesis 2.3.1; ours 10 steps: 11 output
 #     levels and a 0.2 s lag), 5, 10 or 20;
 #   - the preprocessor-to-input-stratum mapping: dense (ours) or one_to_one (thesis 4.1:

@@ -14,7 +14,8 @@ prints per world and architecture the median fitness, its quartiles, how many ge
 score positive, and the gait verdict most of their episodes got; then, per world, the
 return of a zero command (every effort 0) on the same episodes: what standing still
 scores, and how many control steps it lasts; then whether the three points of the thesis'
-landscape hold there (:func:`thesis_landscape`). The last line is JSON with ``--json``.
+landscape hold there, and whether the SNN is ahead of the others
+(:func:`thesis_landscape`). The last line is JSON with ``--json``.
 
 Beside each architecture it says when its random controllers first act
 (:func:`first_actions`): in how many episodes the controller sent a nonzero effort before
@@ -138,13 +139,18 @@ def thesis_landscape(row: dict, archs) -> dict:
     """The three points of the thesis' landscape (4.5.2, Figs 26 and 31) for one world's
     ``row``: every measured architecture's random median below 0; "a few" spiking
     individuals positive, read as at least one and at most a quarter of the SNN genomes
-    (None when no SNN was measured); a zero command below 0 (standing is not free)."""
+    (None when no SNN was measured); a zero command below 0 (standing is not free). And
+    the spiking networks' "edge over the others": the SNN's median the highest, and no
+    other architecture with more genomes positive (None without an SNN and another)."""
     snn = row.get('snn')
+    others = [row[arch] for arch in archs if arch != 'snn']
     return {
         'medians_negative': all(row[arch]['median'] < 0 for arch in archs),
         'few_snn_positive': None if snn is None else
         1 <= snn['positive'] <= snn['genomes'] / 4,
         'zero_command_negative': row['zero_command']['median'] < 0,
+        'snn_edge': None if snn is None or not others else
+        all(snn['median'] > o['median'] and snn['positive'] >= o['positive'] for o in others),
     }
 
 
@@ -222,7 +228,8 @@ def main(argv=None) -> int:
         print(f"{task:<24} the thesis' landscape: random medians below 0: "
               f'{_yes(met["medians_negative"])}; a few SNNs positive (1 to 25 %): '
               f'{_yes(met["few_snn_positive"])}{snn}; a zero command below 0: '
-              f'{_yes(met["zero_command_negative"])}', flush=True)
+              f'{_yes(met["zero_command_negative"])}; the SNN ahead (median and positives): '
+              f'{_yes(met["snn_edge"])}', flush=True)
     if args.json:
         print(json.dumps(figures))
     return 0

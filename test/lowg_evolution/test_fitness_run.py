@@ -9,6 +9,7 @@ from lowg_evolution.evaluate_cli import main as evaluate_main
 from lowg_evolution.evaluation import BatchEvaluator, episode_seeds
 from lowg_evolution.evolve_cli import main as evolve_main
 from lowg_evolution.tools.calibrate import main as calibrate_main
+from lowg_evolution.tools.calibrate import thesis_landscape
 from lowg_rover_sim.task_definition import TaskDefinition
 from lowg_snn_controller import load_genome, make_policy
 
@@ -33,7 +34,7 @@ def test_the_run_records_its_fitness_in_config_final_and_genome(overridden_run):
     assert config['rover'] == {'leg_damping_nms_per_rad': 4}
     final = json.loads((overridden_run / 'final.json').read_text())
     resolved = final['task_definition']['resolved_reward']
-    assert resolved['survival_reward'] == 0.5 and resolved['energy_weight_earth'] == 5.0
+    assert resolved['survival_reward'] == 0.5 and resolved['energy_weight_earth'] == 1.0
     assert final['task_definition']['resolved_rover']['leg_damping_nms_per_rad'] == 4.0
     record = json.loads(str(load_genome(overridden_run / 'best.npz').extra['task_definition']))
     assert record == final['task_definition']
@@ -88,29 +89,48 @@ def test_a_bad_fitness_flag_is_one_line(tmp_path, capsys, flags, message):
 
 
 def test_the_calibration_command_measures_a_regime(capsys):
-    assert calibrate_main(['--fitness', 'thesis', '--tasks', 'moon', '--archs', 'rnn',
-                           '--genomes', '3', '--episodes', '1', '--steps', '150',
-                           '--threads', '1', '--json']) == 0
+    assert calibrate_main(['--fitness', 'thesis', '--tasks', 'ceres', '--archs', 'rnn',
+                           '--genomes', '3', '--episodes', '1', '--threads', '1',
+                           '--json']) == 0
     figures = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    moon = figures['tasks']['moon']
-    assert moon['rnn']['genomes'] == 3 and moon['rnn']['median'] < 0
-    assert moon['zero_command']['verdict'] == 'falls'  # no passive stiffness: it collapses
-    assert moon['zero_command']['median'] < 0          # and a fall costs
-    assert moon['zero_command']['steps'] < 150         # before the episode's cap
+    ceres = figures['tasks']['ceres']
+    assert ceres['rnn']['genomes'] == 3 and ceres['rnn']['median'] < 0
+    assert ceres['zero_command']['verdict'] == 'falls'  # the springs do not carry it
+    assert ceres['zero_command']['median'] < 0          # and a fall costs
+    assert ceres['zero_command']['steps'] < 1000        # before the episode's end
     # a random RNN acts from its first step
-    assert moon['rnn']['first_action'] == {'acted': 3, 'episodes': 3, 'median_step': 0.0}
-    assert moon['thesis_landscape'] == {'medians_negative': True, 'few_snn_positive': None,
-                                        'zero_command_negative': True}
+    assert ceres['rnn']['first_action'] == {'acted': 3, 'episodes': 3, 'median_step': 0.0}
+    assert ceres['thesis_landscape'] == {'medians_negative': True, 'few_snn_positive': None,
+                                         'zero_command_negative': True, 'snn_edge': None}
+
+
+def test_the_landscape_says_whether_the_snn_is_ahead():
+    def row(snn, rnn):
+        return {'snn': {'median': snn[0], 'positive': snn[1], 'genomes': 24},
+                'rnn': {'median': rnn[0], 'positive': rnn[1], 'genomes': 24},
+                'zero_command': {'median': -20.0}}
+
+    ahead = thesis_landscape(row((-80.0, 4), (-150.0, 2)), ['snn', 'rnn'])
+    assert ahead == {'medians_negative': True, 'few_snn_positive': True,
+                     'zero_command_negative': True, 'snn_edge': True}
+    assert not thesis_landscape(row((-80.0, 1), (-150.0, 2)), ['snn', 'rnn'])['snn_edge']
+    assert not thesis_landscape(row((-90.0, 3), (-86.0, 0)), ['snn', 'rnn'])['snn_edge']
+    assert not thesis_landscape(row((-90.0, 7), (-86.0, 0)), ['snn', 'rnn'])[
+        'few_snn_positive']  # 7 of 24 is more than a few
+
+
+NO_SPRINGS = ['--rover', 'leg_stiffness_nm_per_rad=0', '--rover', 'leg_damping_nms_per_rad=5']
+"""Legs that fold the rover within about 40 steps on the Moon (the first `thesis`)."""
 
 
 def test_the_calibration_takes_controller_overrides(capsys):
-    """The random SNN of the default weight scale is silent (it sends no effort before the
-    rover is down, and scores what a zero command scores); at three times the scale it acts
-    from its first step, and scores otherwise."""
+    """On legs that fold fast, the random SNN of the default weight scale is silent (it
+    sends no effort before the rover is down, and scores what a zero command scores); at
+    three times the scale it acts from its first step, and scores otherwise."""
     def snn(*flags):
         assert calibrate_main(['--fitness', 'thesis', '--tasks', 'moon', '--archs', 'snn',
                                '--genomes', '3', '--episodes', '1', '--steps', '150',
-                               '--threads', '1', '--json', *flags]) == 0
+                               '--threads', '1', '--json', *NO_SPRINGS, *flags]) == 0
         return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
 
     silent = snn()['tasks']['moon']

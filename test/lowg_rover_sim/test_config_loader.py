@@ -173,6 +173,15 @@ def test_worlds_file_values_are_checked(tmp_path):
              "variants.v.world: expected one of moon, got str ('mars')"),
             ('worlds: {moon: {gravity_mps2: 1.62}}\nreward: {survival_reward: -1}',
              'reward.survival_reward: expected a finite number >= 0'),
+            ('worlds: {moon: {gravity_mps2: 1.62}}\n'
+             'fitness: {hard: {worlds: {mars: {rover: {friction: 0.5}}}}}',
+             "fitness.hard.worlds.mars: expected a world of worlds: moon, got str ('mars')"),
+            ('worlds: {moon: {gravity_mps2: 1.62}}\n'
+             'fitness: {hard: {worlds: {moon: {reward: {survival_reward: -1}}}}}',
+             'fitness.hard.worlds.moon.reward.survival_reward: expected a finite number >= 0'),
+            ('worlds: {moon: {gravity_mps2: 1.62}}\n'
+             'fitness: {default: {worlds: {moon: {rover: {friction: 0.5}}}}}',
+             'fitness.default: expected no overrides'),
             ('reward: {}', 'worlds: missing')):
         path.write_text(text + '\n')
         with pytest.raises(ConfigError, match=f'^{path}: ' + expected.replace('[', r'\[')
