@@ -69,6 +69,9 @@ SLOW = (
     'for_bit',
     # 100 episodes of 1000 steps on Warp's CPU device (about 20 s); whole runs on Warp
     'lowg_evolution/test_warp_runs.py',
+    # the shipped calibration command on three worlds (about 15 s)
+    'lowg_evolution/test_fitness_run.py::test_the_shipped_thesis_regime_meets_the_thesis_'
+    'landscape_on_every_world',
 )
 #: module fixtures that run whole studies: every test that uses one is slow
 SLOW_FIXTURES = (

@@ -146,3 +146,16 @@ def test_the_calibration_takes_controller_overrides(capsys):
     out, err = capsys.readouterr()
     assert not out and err.count('\n') == 1
     assert "--controller: unknown key 'snn.colour'" in err
+
+
+def test_the_shipped_thesis_regime_meets_the_thesis_landscape_on_every_world(capsys):
+    """The calibration of docs/fitness.md, as its command runs it: on Mars, the Moon and
+    Ceres every random median is negative, a few random SNNs score positive and more than
+    of any other architecture, and a zero command falls and scores below 0."""
+    assert calibrate_main(['--fitness', 'thesis', '--genomes', '24', '--episodes', '2',
+                           '--threads', '1', '--json']) == 0
+    figures = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert list(figures['tasks']) == ['mars', 'moon', 'ceres']
+    for task, row in figures['tasks'].items():
+        assert all(row['thesis_landscape'].values()), (task, row['thesis_landscape'])
+        assert row['zero_command']['verdict'] == 'falls', task
