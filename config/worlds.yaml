@@ -38,8 +38,8 @@ fitness:
       a survival reward, a fall costs 150 and ends the episode, effort costs energy.
       Random initial populations of every architecture then have negative median fitness
       on Mars, the Moon and Ceres, the spiking networks' the least negative and a few of
-      them (4 to 21 %) positive, more than of any other architecture, and a zero command
-      falls and scores -9 to -31. Measured: docs/fitness.md.
+      them positive (4 %, 13 % and 23 % of 96), more than of any other architecture, and a
+      zero command falls and scores -9 to -37. Measured: docs/fitness.md.
     reward: {energy_weight_earth: 1.0, survival_reward: 0.2, fall_cost: 150.0}
     rover: {leg_stiffness_nm_per_rad: 0.0, leg_damping_nms_per_rad: 40.0}
     worlds:
