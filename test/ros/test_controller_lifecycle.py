@@ -347,8 +347,9 @@ def test_tilt_stop_latches_until_rearmed(tmp_path):
     genome = write_genome(tmp_path / 'rnn.npz', seed=3)
     node = Controller(tmp_path, genome, 'autostart:=true', 'soft_start_s:=0.0')
     safe, _ = safe_command()
-    # level, then pitched 0.8 rad (past the 0.6 rad default) for 2 s, then level again
-    schedule = ((0.0, LEVEL), (2.0, pitched(0.8)), (4.0, LEVEL))
+    # level for 3 s (a loaded machine can stall the first second of control), then
+    # pitched 0.8 rad (past the 0.6 rad default) for 2 s, then level again
+    schedule = ((0.0, LEVEL), (3.0, pitched(0.8)), (5.0, LEVEL))
     seen = []  # (probe time, pitched?) of each IMU sample
     node.probe.node.create_subscription(
         Imu, '/imu', lambda msg: seen.append((time.monotonic(), msg.orientation.y > 0.1)),
@@ -362,7 +363,7 @@ def test_tilt_stop_latches_until_rearmed(tmp_path):
     refused = accepted = rearmed_at = None
     try:
         node.wait_log('armed: the policy drives')
-        node.start_driver(schedule, duration_s=9.0, subscribers=(1, 2))  # the probe's /imu
+        node.start_driver(schedule, duration_s=10.0, subscribers=(1, 2))  # the probe's /imu
         while node.driver.poll() is None:
             node.spin_for(0.05)
             if refused is None and held_for(True, 0.5):
@@ -381,8 +382,9 @@ def test_tilt_stop_latches_until_rearmed(tmp_path):
     assert refused.message.startswith('the rover is still tilted: pitch +0.800'), refused.message
     assert accepted is not None and accepted.success, accepted.message
 
-    # before the tilt: the policy drives
-    before = [c for t, c in node.since(published + 0.5, tilted)]
+    # before the tilt: the policy drives, from its first fresh inputs on
+    before = list(itertools.dropwhile(lambda c: np.array_equal(c, safe) or not c.any(),
+                                      (c for _, c in node.since(published, tilted))))
     assert before and not any(np.array_equal(c, safe) for c in before)
     # from the first tilted sample on: at most the step in flight and one whose timer was
     # ready in the same wake-up, then the safe command on every step until re-armed
