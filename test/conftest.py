@@ -64,7 +64,7 @@ SLOW = (
     'lowg_evolution/test_evaluate.py::test_a_bad_genome_file_is_one_line_and_a_non_zero_exit',
     'lowg_evolution/tools/test_bench.py::test_bench_times_the_controller_driving_the_batch',
     'lowg_evolution/tools/test_render.py::test_cli_without_mujoco_gl_finds_a_backend',
-    # regenerates a committed run: 20 s of evolution and its 100-episode final test
+    # regenerates a committed run: 7 s of evolution and its 100-episode final test
     'lowg_evolution/test_committed_results.py::test_the_cheapest_committed_run_regenerates_bit_'
     'for_bit',
     # 100 episodes of 1000 steps on Warp's CPU device (about 20 s); whole runs on Warp

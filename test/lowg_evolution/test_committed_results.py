@@ -12,7 +12,10 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 RESULTS = REPO / 'docs' / 'results'
 REPORTS = sorted(p for p in RESULTS.iterdir() if (p / 'report.md').is_file())
-CHEAPEST = ('epoch_timing-quick', 'moon-snn-ga-s0')  # about 20 s of evolution, then 100 episodes
+#: the SNN under the `thesis` regime's constants for the Moon, with a 20-step spike train and
+#: weights at 3 times the initial scale: about 7 s of evolution, then 100 episodes
+CHEAPEST = ('snn_ablation-quick',
+            'moon-snn-de-spike_train_length20-input_mappingdense-weight_init_scale3.0-s0')
 #: reports made before runs recorded their provenance, not yet regenerated (issue 22 stays
 #: open until this is empty): their rows come from no known commit
 NOT_YET_REGENERATED = set()
