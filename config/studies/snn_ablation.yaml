@@ -13,7 +13,7 @@
 # Presets:
 #   thesis - the full protocol of 4.5 for every cell (12 cells x 2 seeds x 500 generations).
 #   quick  - low_gravity's quick scale (population 16, 4 episodes, 20 generations, re-test
-#            on 8 every 10, final test on 100), 12 cells x 2 seeds = 24 runs, about 20 min
+#            on 8 every 10, final test on 100), 12 cells x 2 seeds = 24 runs, about 10 min
 #            with --jobs 2 on 2 cores.
 #   quick_default - quick under the default fitness (standing is free, the SNN walks: the
 #            settings' effect on a gait rather than on a fall).
