@@ -23,7 +23,7 @@ from dataclasses import dataclass, field, replace
 import functools
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 from lowg_rover_sim.base.resources import resource_path
 from lowg_rover_sim.base.typed_config import (
@@ -40,11 +40,11 @@ from lowg_rover_sim.base.typed_config import (
 
 EARTH_GRAVITY_MPS2 = 9.81
 
-__all__ = ['ConfigError', 'DEFAULT_EPISODE_STEPS', 'DEFAULT_FITNESS', 'EARTH_GRAVITY_MPS2',
-           'FitnessRegime', 'load_fitness_regimes', 'load_sim_config', 'load_worlds', 'read_yaml',
-           'RegimeWorld', 'RewardConfig', 'SimConfig', 'variant_names', 'VariantSpec',
-           'WORLDS_ENV', 'world_names', 'world_of', 'WorldConfig', 'worlds_path', 'WorldSpec',
-           'WorldsFile']
+__all__ = ['check_overrides', 'ConfigError', 'DEFAULT_EPISODE_STEPS', 'DEFAULT_FITNESS',
+           'EARTH_GRAVITY_MPS2', 'FitnessRegime', 'load_fitness_regimes', 'load_sim_config',
+           'load_worlds', 'read_yaml', 'RegimeWorld', 'RewardConfig', 'SimConfig',
+           'variant_names', 'VariantSpec', 'WORLDS_ENV', 'world_names', 'world_of',
+           'WorldConfig', 'worlds_path', 'WorldSpec', 'WorldsFile']
 
 WORLDS_ENV = 'LOWG_WORLDS'
 """The environment variable that names another worlds file than ``config/worlds.yaml``
@@ -155,6 +155,14 @@ class VariantSpec:
         check_at_least(self, 0.0, 'energy_weight_scale')
 
 
+def check_overrides(reward: Mapping[str, Any], rover: Mapping[str, Any]) -> None:
+    """Refuse (ConfigError, one line naming the key) overrides of :class:`RewardConfig`
+    (``reward``) or :class:`SimConfig` (``rover``) that name an unknown field or a value of
+    the wrong type or range: a regime's, a regime's for one world, or a run's."""
+    from_mapping(RewardConfig, dict(reward), key='reward')
+    from_mapping(SimConfig, dict(rover), key='rover')
+
+
 @dataclass(frozen=True)
 class RegimeWorld:
     """A fitness regime's overrides for one world (thesis 4.5: "each environment is
@@ -168,8 +176,7 @@ class RegimeWorld:
 
     def __post_init__(self):
         check_types(self)
-        from_mapping(RewardConfig, self.reward, key='reward')
-        from_mapping(SimConfig, self.rover, key='rover')
+        check_overrides(self.reward, self.rover)
 
 
 @dataclass(frozen=True)
@@ -191,8 +198,7 @@ class FitnessRegime:
 
     def __post_init__(self):
         check_types(self)
-        from_mapping(RewardConfig, self.reward, key='reward')
-        from_mapping(SimConfig, self.rover, key='rover')
+        check_overrides(self.reward, self.rover)
 
     def world_overrides(self, world: str) -> RegimeWorld:
         """The overrides on ``world`` (a world's name, not a variant's); none if it has

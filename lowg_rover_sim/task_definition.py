@@ -23,6 +23,7 @@ from typing import Any, Mapping
 
 from lowg_rover_sim.base.typed_config import ConfigError, from_mapping, invalid
 from lowg_rover_sim.config import (
+    check_overrides,
     DEFAULT_FITNESS,
     load_fitness_regimes,
     load_sim_config,
@@ -82,8 +83,7 @@ def check(definition: TaskDefinition, *, rover_task: bool, worlds_path=None) -> 
         raise ConfigError(f'fitness/reward/rover: task {definition.task!r} keeps '
                           "Gymnasium's reward; only the rover's tasks take a fitness regime "
                           'or overrides')
-    from_mapping(RewardConfig, dict(definition.reward), key='reward')
-    from_mapping(SimConfig, dict(definition.rover), key='rover')
+    check_overrides(definition.reward, definition.rover)
 
 
 def resolve(definition: TaskDefinition, *, sim_config: SimConfig | None = None,
